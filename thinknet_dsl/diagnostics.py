@@ -1,0 +1,122 @@
+"""One `Diagnostic` type for every finding: syntax, names, structure, problems, examples.
+
+Every diagnostic has a stable code from `CODES`, a severity, a span and a message a
+person can act on; `help` says how to fix it. Codes are never reused.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+from dataclasses import dataclass
+from enum import Enum
+
+from thinknet_dsl.model.ir import Span
+
+
+class Severity(str, Enum):
+    ERROR = "error"
+    WARNING = "warning"
+    INFO = "info"
+
+    @property
+    def rank(self) -> int:
+        return {"error": 2, "warning": 1, "info": 0}[self.value]
+
+
+@dataclass(frozen=True)
+class Code:
+    """A diagnostic code: its stable id, short name, default severity and explanation."""
+
+    id: str
+    name: str
+    severity: Severity
+    summary: str
+
+
+def _codes(*rows: tuple[str, str, Severity, str]) -> dict[str, Code]:
+    return {row[0]: Code(*row) for row in rows}
+
+
+E, W = Severity.ERROR, Severity.WARNING
+
+#: The one table of codes. Families: TN0 input, TN1 syntax, TN2 names and types,
+#: TN3 structure and recursion, TN4 problems, TN5 examples and tests.
+CODES: dict[str, Code] = _codes(
+    ("TN001", "unreadable-file", E, "A file cannot be read or is not UTF-8 text."),
+    ("TN002", "import-not-found", E, "An `import` names a file that does not exist."),
+    ("TN003", "import-cycle", E, "Files import each other in a cycle."),
+    ("TN101", "syntax-error", E, "The parser met a token it did not expect."),
+    ("TN102", "invalid-character", E, "A character that cannot start any token."),
+    ("TN103", "unterminated-string", E, "A string literal has no closing quote."),
+    ("TN104", "duplicate-statement", E, "A statement that may appear once appears twice."),
+    ("TN105", "misplaced-statement", E, "A statement that does not belong in this block."),
+    ("TN106", "invalid-escape", W, "A string contains an unknown escape sequence."),
+    ("TN201", "undefined-task-word", E, "A name is used as a task word but never declared."),
+    ("TN202", "undefined-type", E, "A type is used but never declared."),
+    ("TN203", "undefined-predicate", E, "A predicate is used but never declared."),
+    ("TN204", "undefined-parameter", E, "A name is not a parameter of the enclosing word."),
+    ("TN205", "duplicate-definition", E, "A name is declared twice in the same namespace."),
+    ("TN206", "wrong-arity", E, "A call or atom has the wrong number of arguments."),
+    ("TN207", "type-mismatch", E, "An argument's type does not fit its parameter's."),
+    ("TN208", "unknown-argument", E, "A keyword argument names no parameter."),
+    ("TN209", "type-cycle", E, "Types inherit from each other in a cycle."),
+    ("TN210", "undefined-entity", E, "A problem, planner or robot name is never declared."),
+    ("TN211", "reserved-name", E, "A declaration uses a built-in type's name."),
+    ("TN301", "subtask-not-listed", E, "A sequence uses a word not in the task's `subtasks`."),
+    ("TN302", "unproductive-task", E, "A task can never bottom out in executable actions."),
+    ("TN303", "recursion-without-until", W, "A recursive task has no `until` rule."),
+    ("TN304", "unreachable-task-word", W, "A task word cannot be reached from a manager."),
+    ("TN305", "task-without-sequence", E, "A task has no `sequence`, so it cannot expand."),
+    ("TN306", "unused-subtask", W, "A listed subtask appears in no sequence."),
+    ("TN307", "no-manager", W, "The knowledge base declares no `manager`."),
+    ("TN308", "unused-parameter", W, "An object parameter is used nowhere."),
+    ("TN309", "unused-predicate", W, "A predicate is used in no condition, effect or state."),
+    ("TN310", "not-plannable", W, "An action lacks `requires` or `effect`: no PDDL export."),
+    ("TN311", "invalid-repetition", E, "A repetition's bounds are empty or reversed."),
+    ("TN312", "action-expected", E, "A name that must be an action is a task."),
+    ("TN313", "task-expected", E, "A name that must be a task is an action."),
+    ("TN314", "planner-overlap", E, "A task word belongs to two planners."),
+    ("TN315", "unused-clarify", E, "A `clarify` names no parameter of its task."),
+    ("TN316", "empty-pattern", E, "A sequence pattern can only match the empty sequence."),
+    ("TN401", "undefined-object", E, "A state atom or call names an undeclared object."),
+    ("TN402", "duplicate-object", E, "An object name or alias is declared twice."),
+    ("TN403", "invalid-count", E, "An object count must be at least 1."),
+    ("TN404", "empty-goal", W, "A problem declares no goal."),
+    ("TN405", "text-in-state", E, "A predicate parameter must have an object type."),
+    ("TN501", "example-breaks-pattern", E, "An example's output fits none of its task's sequences."),
+    ("TN502", "example-bad-input", E, "An example's input does not fit the task's parameters."),
+    ("TN503", "example-bad-argument", E, "An example's output step has a bad argument."),
+    ("TN504", "test-bad-reference", E, "A test refers to something that does not exist."),
+)
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    code: str
+    message: str
+    span: Span | None = None
+    severity: Severity | None = None
+    help: str | None = None
+
+    @property
+    def level(self) -> Severity:
+        return self.severity or CODES[self.code].severity
+
+    @property
+    def is_error(self) -> bool:
+        return self.level is Severity.ERROR
+
+    def sort_key(self) -> tuple:
+        span = self.span
+        return (span.file, span.line, span.column, self.code) if span else ("", 0, 0, self.code)
+
+
+def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:
+    """A help line naming the closest candidate to a misspelt `name`, if any is close."""
+    close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
+    return f"did you mean `{close[0]}`?" if close else None
+
+
+def has_errors(diagnostics: Iterable[Diagnostic]) -> bool:
+    return any(d.is_error for d in diagnostics)
