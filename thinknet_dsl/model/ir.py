@@ -9,15 +9,18 @@ names in a `KnowledgeBase` without error diagnostics resolve.
 
 from __future__ import annotations
 
-from typing import Any, Literal, Union
+from typing import Any, Literal, NamedTuple, Union
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, GetCoreSchemaHandler
+from pydantic_core import CoreSchema, core_schema
 
 
-class Span(BaseModel):
-    """A region of a source file; lines and columns are 1-based, the end exclusive."""
+class Span(NamedTuple):
+    """A region of a source file; lines and columns are 1-based, the end exclusive.
 
-    model_config = ConfigDict(frozen=True)
+    A named tuple rather than a model: the parser makes one per node, and pydantic checks
+    it by `isinstance` alone. It serialises as an object with these five fields.
+    """
 
     file: str
     line: int
@@ -27,6 +30,24 @@ class Span(BaseModel):
 
     def __str__(self) -> str:
         return f"{self.file}:{self.line}:{self.column}"
+
+    def model_dump(self) -> dict[str, object]:
+        return self._asdict()
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: object, handler: GetCoreSchemaHandler) -> CoreSchema:
+        fields = {
+            name: core_schema.typed_dict_field(core_schema.str_schema() if name == "file" else core_schema.int_schema())
+            for name in cls._fields
+        }
+        from_json = core_schema.no_info_after_validator_function(
+            lambda data: cls(**data), core_schema.typed_dict_schema(fields)
+        )
+        return core_schema.json_or_python_schema(
+            json_schema=from_json,
+            python_schema=core_schema.union_schema([core_schema.is_instance_schema(cls), from_json]),
+            serialization=core_schema.plain_serializer_function_ser_schema(lambda span: span._asdict()),
+        )
 
 
 class Node(BaseModel):

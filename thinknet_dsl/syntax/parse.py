@@ -7,8 +7,11 @@ restarts at the next top-level declaration so that one mistake does not hide the
 
 from __future__ import annotations
 
+import gc
 import re
 import textwrap
+from collections.abc import Iterator
+from contextlib import contextmanager
 import threading
 from dataclasses import dataclass, field
 from importlib import resources
@@ -38,22 +41,35 @@ class ParseResult:
     broken_names: set[str] = field(default_factory=set)
 
 
-def _position(item: object) -> tuple[int, int, int, int] | None:
-    """The (line, column, end_line, end_column) of a token, node or sequence of them."""
+def _start(item: object) -> tuple[int, int] | None:
+    """Where a token, node, statement or sequence of them begins."""
     if isinstance(item, Token):
-        if item.line is None:
-            return None
-        return (item.line, item.column, item.end_line, item.end_column)
+        return (item.line, item.column) if item.line is not None else None
     if isinstance(item, ir.Node):
-        s = item.span
-        return (s.line, s.column, s.end_line, s.end_column) if s else None
+        span = item.span
+        return (span.line, span.column) if span else None
     if isinstance(item, _Statement):
-        return _position(item.span_items)
+        item = item.span_items
     if isinstance(item, (list, tuple)):
-        first = next((p for p in map(_position, item) if p), None)
-        last = next((p for p in map(_position, reversed(item)) if p), None)
-        if first and last:
-            return (first[0], first[1], last[2], last[3])
+        for child in item:
+            if (found := _start(child)) is not None:
+                return found
+    return None
+
+
+def _end(item: object) -> tuple[int, int] | None:
+    """Where a token, node, statement or sequence of them ends."""
+    if isinstance(item, Token):
+        return (item.end_line, item.end_column) if item.end_line is not None else None
+    if isinstance(item, ir.Node):
+        span = item.span
+        return (span.end_line, span.end_column) if span else None
+    if isinstance(item, _Statement):
+        item = item.span_items
+    if isinstance(item, (list, tuple)):
+        for child in reversed(item):
+            if (found := _end(child)) is not None:
+                return found
     return None
 
 
@@ -102,8 +118,11 @@ class _Builder(Transformer):
 
     # --------------------------------------------------------------- helpers
     def _span(self, *items: object) -> ir.Span | None:
-        pos = _position(items)
-        return ir.Span(file=self.path, line=pos[0], column=pos[1], end_line=pos[2], end_column=pos[3]) if pos else None
+        start = _start(items)
+        if start is None:
+            return None
+        end = _end(items) or start
+        return ir.Span(self.path, start[0], start[1], end[0], end[1])
 
     def _once(self, statements: tuple[_Statement, ...], allowed: set[str], what: str) -> dict[str, _Statement]:
         """Index statements by keyword, reporting repeats of single ones and misplaced ones."""
@@ -141,7 +160,7 @@ class _Builder(Transformer):
 
     # --------------------------------------------------------------- leaves
     def string(self, token: Token) -> ir.ConstValue:
-        span = self._span(token)
+        span = ir.Span(self.path, token.line, token.column, token.end_line, token.end_column)
         return ir.ConstValue(value=_unquote(token, self.diagnostics, span), span=span)
 
     def int_lit(self, token: Token) -> ir.ConstValue:
@@ -551,9 +570,21 @@ def _lark() -> Lark:
     return _parser
 
 
+@contextmanager
+def _no_gc() -> Iterator[None]:
+    """Pause the cycle collector: parsing allocates many objects and makes no cycles."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def parse_text(text: str, path: str = "<string>") -> ParseResult:
     """Parse one file's text. Never raises: problems come back as diagnostics."""
-    with _lock:
+    with _lock, _no_gc():
         _builder.path = path
         _builder.diagnostics = []
         try:
@@ -626,7 +657,7 @@ def _syntax_diagnostic(error: UnexpectedInput, text: str, path: str) -> Diagnost
     if isinstance(error, UnexpectedEOF) or (isinstance(error, UnexpectedToken) and error.token.type == "$END"):
         last = text.rstrip().rsplit("\n", 1)[-1]
         line, column = len(text.rstrip().split("\n")), len(last) + 1
-    span = ir.Span(file=path, line=line, column=column, end_line=line, end_column=column + 1)
+    span = ir.Span(path, line, column, line, column + 1)
     expected = _describe_expected(set(getattr(error, "expected", None) or getattr(error, "allowed", None) or ()), _lark())
     if isinstance(error, UnexpectedCharacters):
         char = text[error.pos_in_stream] if 0 <= error.pos_in_stream < len(text) else "?"
@@ -641,5 +672,5 @@ def _syntax_diagnostic(error: UnexpectedInput, text: str, path: str) -> Diagnost
 
 
 def _nesting_diagnostic(text: str, path: str) -> Diagnostic:
-    span = ir.Span(file=path, line=1, column=1, end_line=1, end_column=2)
+    span = ir.Span(path, 1, 1, 1, 2)
     return Diagnostic("TN101", f"nesting too deep to parse (over {_MAX_NESTING} levels)", span, help="flatten the pattern")

@@ -1,0 +1,231 @@
+"""`tnetc`: the command-line shell around the pure stages. Only this module prints or exits.
+
+Exit codes: 0 success, 1 findings or a failed check, 2 usage or I/O problems.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import click
+
+from thinknet_dsl import render
+from thinknet_dsl.diagnostics import Diagnostic, did_you_mean, has_errors
+
+EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
+
+
+def _echo_diagnostics(diagnostics: list[Diagnostic], fmt: str = "text") -> None:
+    if not diagnostics:
+        return
+    if fmt == "json":
+        click.echo(render.as_json(diagnostics), nl=False)
+    elif fmt == "concise":
+        click.echo(render.concise(diagnostics), nl=False)
+    else:
+        click.echo(render.text(diagnostics, render.disk_lines()), nl=False)
+
+
+def _is_io_failure(diagnostics: list[Diagnostic]) -> bool:
+    """The root file itself could not be read: a usage/I-O problem, not a finding."""
+    return any(d.code == "TN001" and d.span is None for d in diagnostics)
+
+
+cache_options = [
+    click.option(
+        "--cache-dir",
+        type=click.Path(file_okay=False, path_type=Path),
+        default=None,
+        help="Where to keep the cache of resolved files (default: .tnetc_cache, or $TNETC_CACHE_DIR).",
+    ),
+    click.option("--no-cache", is_flag=True, help="Neither read nor write the cache."),
+]
+
+
+def with_cache_options(command: Callable) -> Callable:
+    for option in reversed(cache_options):
+        command = option(command)
+    return command
+
+
+def _cache_dir(cache_dir: Path | None, no_cache: bool) -> Path | None:
+    import os
+
+    from thinknet_dsl.compiler import DEFAULT_CACHE_DIR
+
+    if no_cache or os.environ.get("TNETC_NO_CACHE"):
+        return None
+    return cache_dir or Path(os.environ.get("TNETC_CACHE_DIR") or DEFAULT_CACHE_DIR)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="thinknet-dsl", prog_name="tnetc")
+def main() -> None:
+    """tnetc: compile expert task knowledge (.tnet) to LLM prompts, schemas and planning files."""
+
+
+@main.command()
+@click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--format", "fmt", type=click.Choice(["text", "concise", "json"]), default="text", show_default=True)
+@with_cache_options
+def check(files: tuple[Path, ...], fmt: str, cache_dir: Path | None, no_cache: bool) -> None:
+    """Check FILES (and what they import) for errors and warnings."""
+    from thinknet_dsl.compiler import compile_file
+
+    found: list[Diagnostic] = []
+    for path in files:
+        found.extend(compile_file(path, _cache_dir(cache_dir, no_cache)).diagnostics)
+    _echo_diagnostics(found, fmt)
+    if fmt != "json":
+        click.echo(render.summary(found, len(files)), err=True)
+    if _is_io_failure(found):
+        sys.exit(EXIT_USAGE)
+    sys.exit(EXIT_FINDINGS if has_errors(found) else EXIT_OK)
+
+
+def _emit_prompt(kb, out: Path, problem: str | None, templates: Path | None) -> list[Path]:
+    from thinknet_dsl.backends.prompt import emit_prompts
+
+    return emit_prompts(kb, out, problem=problem, templates=templates)
+
+
+def _emit_schema(kb, out: Path, problem: str | None, templates: Path | None) -> list[Path]:
+    from thinknet_dsl.backends.schema import emit_schemas
+
+    return emit_schemas(kb, out, problem=problem)
+
+
+def _write_json(path: Path, data: object) -> list[Path]:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    return [path]
+
+
+def _emit_json(kb, out: Path, problem: str | None, templates: Path | None) -> list[Path]:
+    return _write_json(out / f"{kb.domain.name}.ir.json", kb.model_dump(mode="json"))
+
+
+def _emit_thinknet_kb(kb, out: Path, problem: str | None, templates: Path | None) -> list[Path]:
+    from thinknet_dsl.backends.thinknet_kb import export_kb
+
+    return _write_json(out / f"{kb.domain.name}.json", export_kb(kb))
+
+
+TARGETS: dict[str, Callable[..., list[Path]]] = {
+    "prompt": _emit_prompt,
+    "schema": _emit_schema,
+    "json": _emit_json,
+    "thinknet-kb": _emit_thinknet_kb,
+}
+
+
+def _fail(message: str, code: int = EXIT_USAGE) -> None:
+    click.echo(f"error: {message}", err=True)
+    sys.exit(code)
+
+
+@main.command(name="compile")
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--target", "-t", "targets", multiple=True, default=["prompt"], show_default=True,
+              help=f"What to emit: {', '.join(TARGETS)} (repeatable).")
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path), default=Path("out"), show_default=True)
+@click.option("--problem", default=None, help="Restrict object parameters to this problem's objects.")
+@click.option("--templates", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
+              help="A folder of jinja2 templates that override the built-in ones.")
+@with_cache_options
+def compile_command(
+    file: Path, targets: tuple[str, ...], out: Path, problem: str | None, templates: Path | None,
+    cache_dir: Path | None, no_cache: bool,
+) -> None:
+    """Compile FILE to prompts, reply schemas, the IR as JSON or the original KB format."""
+    from thinknet_dsl.compiler import compile_file
+
+    for target in targets:
+        if target not in TARGETS:
+            hint = did_you_mean(target, TARGETS)
+            _fail(f"unknown target `{target}`" + (f"; {hint}" if hint else f" (choose from {', '.join(TARGETS)})"))
+    compilation = compile_file(file, _cache_dir(cache_dir, no_cache))
+    errors = [d for d in compilation.diagnostics if d.is_error]
+    if errors:
+        _echo_diagnostics(errors)
+        click.echo(f"{render.summary(compilation.diagnostics, 1)} Nothing was written.", err=True)
+        sys.exit(EXIT_USAGE if _is_io_failure(errors) else EXIT_FINDINGS)
+    if problem is not None and problem not in compilation.kb.problems:
+        hint = did_you_mean(problem, compilation.kb.problems)
+        _fail(f"`{file}` declares no problem `{problem}`" + (f"; {hint}" if hint else ""))
+    from thinknet_dsl.backends.errors import BackendError
+
+    written: list[Path] = []
+    for target in targets:
+        try:
+            written += TARGETS[target](compilation.kb, out, problem, templates)
+        except BackendError as error:
+            _fail(str(error), EXIT_FINDINGS)
+        except OSError as error:
+            _fail(f"cannot write to `{out}`: {error.strerror or error}")
+    warnings = len(compilation.diagnostics)
+    note = f" ({warnings} warning(s): run `tnetc check {file}`)" if warnings else ""
+    click.echo(f"Wrote {len(written)} file(s) to {out}{note}.", err=True)
+
+
+@main.command(name="import")
+@click.argument("source", type=click.Path(path_type=Path))
+@click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="The .tnet file to write.")
+def import_command(source: Path, out: Path) -> None:
+    """Import a knowledge base in the Think_Net paper's JSON format and write it as .tnet."""
+    from thinknet_dsl.backends.thinknet_kb import read_kb_json
+    from thinknet_dsl.syntax.format import format_module
+
+    module, diagnostics = read_kb_json(source)
+    _echo_diagnostics(diagnostics)
+    if module is None or has_errors(diagnostics):
+        click.echo(f"Could not import `{source}`; nothing was written.", err=True)
+        sys.exit(EXIT_USAGE if _is_io_failure(diagnostics) else EXIT_FINDINGS)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(format_module(module), encoding="utf-8")
+    except OSError as error:
+        _fail(f"cannot write `{out}`: {error.strerror or error}")
+    click.echo(f"Wrote {out}: {len(module.declarations)} declaration(s).", err=True)
+
+
+@main.command()
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--format", "fmt", type=click.Choice(["mermaid", "dot"]), default="mermaid", show_default=True)
+@click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the graph here instead of standard output.")
+@with_cache_options
+def graph(file: Path, fmt: str, out: Path | None, cache_dir: Path | None, no_cache: bool) -> None:
+    """Draw the task-word graph: may-generate and may-follow edges, recursion marked."""
+    from thinknet_dsl.backends.graph import dot, mermaid
+    from thinknet_dsl.compiler import compile_file
+
+    compilation = compile_file(file, _cache_dir(cache_dir, no_cache))
+    errors = [d for d in compilation.diagnostics if d.is_error]
+    if errors:
+        _echo_diagnostics(errors)
+        sys.exit(EXIT_USAGE if _is_io_failure(errors) else EXIT_FINDINGS)
+    text = (mermaid if fmt == "mermaid" else dot)(compilation.kb)
+    if out is None:
+        click.echo(text, nl=False)
+    else:
+        try:
+            out.write_text(text, encoding="utf-8")
+        except OSError as error:
+            _fail(f"cannot write `{out}`: {error.strerror or error}")
+
+
+@main.command()
+def schema() -> None:
+    """Print the JSON Schema of the IR that `compile --target json` writes."""
+    from thinknet_dsl.model.ir import KnowledgeBase
+
+    click.echo(json.dumps(KnowledgeBase.model_json_schema(), indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,202 @@
+"""Load a root `.tnet` file and its imports, and merge them into one `KnowledgeBase`.
+
+Imports are resolved relative to the importing file; missing files and import cycles are
+reported at the `import` line. Duplicate names are reported at the second declaration
+(the first one wins). Name and type checks over the merged base live in `check/`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.model import ir
+from thinknet_dsl.syntax.parse import parse_text
+
+#: Reads a file's bytes; tests and the language server pass their own (unsaved buffers).
+Reader = Callable[[Path], bytes]
+
+
+@dataclass
+class Resolution:
+    kb: ir.KnowledgeBase
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+    #: Names whose declarations failed to parse: checks report no uses of them as undefined.
+    broken_names: set[str] = field(default_factory=set)
+    #: Every file read, with the SHA-256 of its bytes (the cache's key).
+    hashes: dict[str, str] = field(default_factory=dict)
+
+
+def display_path(path: Path) -> str:
+    """A path as diagnostics show it: relative to the working directory where possible."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def _whole_file(path: str) -> ir.Span:
+    return ir.Span(file=path, line=1, column=1, end_line=1, end_column=1)
+
+
+def decode(data: bytes, path: str) -> tuple[str | None, Diagnostic | None]:
+    """Source text from bytes, or a diagnostic saying why the bytes are not a `.tnet` file."""
+    if b"\0" in data:
+        return None, Diagnostic("TN001", "this is a binary file, not `.tnet` text", _whole_file(path))
+    try:
+        return data.decode("utf-8-sig"), None
+    except UnicodeDecodeError as error:
+        line = data[: error.start].count(b"\n") + 1
+        column = error.start - (data.rfind(b"\n", 0, error.start) + 1) + 1
+        span = ir.Span(file=path, line=line, column=column, end_line=line, end_column=column + 1)
+        return None, Diagnostic(
+            "TN001", "this file is not valid UTF-8 text", span, help="save the file with UTF-8 encoding"
+        )
+
+
+def _read_disk(path: Path) -> bytes:
+    return path.read_bytes()
+
+
+def load(root: Path, reader: Reader = _read_disk) -> Resolution:
+    """Parse `root` and every file it imports, then merge them."""
+    modules: list[ir.Module] = []
+    diagnostics: list[Diagnostic] = []
+    broken: set[str] = set()
+    hashes: dict[str, str] = {}
+    done: set[Path] = set()
+
+    def visit(path: Path, via: ir.Import | None, stack: tuple[Path, ...]) -> None:
+        shown = display_path(path)
+        if path in stack:
+            chain = " -> ".join(display_path(p) for p in (*stack[stack.index(path) :], path))
+            diagnostics.append(Diagnostic("TN003", f"import cycle: {chain}", via.span if via else None,
+                                          help="move the shared declarations into a file both can import"))
+            return
+        if path in done:
+            return
+        try:
+            data = reader(path)
+        except OSError as error:
+            reason = error.strerror or type(error).__name__
+            if via is None:
+                diagnostics.append(Diagnostic("TN001", f"cannot read `{shown}`: {reason}", None))
+            else:
+                diagnostics.append(Diagnostic("TN002", f"cannot import `{via.path}`: {reason}", via.span,
+                                              help=f"the path is relative to `{display_path(stack[-1].parent)}`"))
+            return
+        done.add(path)
+        hashes[shown] = hashlib.sha256(data).hexdigest()
+        text, problem = decode(data, shown)
+        if problem:
+            diagnostics.append(problem)
+            return
+        result = parse_text(text, shown)
+        diagnostics.extend(result.diagnostics)
+        broken.update(result.broken_names)
+        for declaration in result.module.declarations:
+            if isinstance(declaration, ir.Import):
+                visit((path.parent / declaration.path).resolve(), declaration, (*stack, path))
+        modules.append(result.module)
+
+    visit(root.resolve(), None, ())
+    root_module = next((m for m in modules if m.path == display_path(root.resolve())), None)
+    kb, merge_diagnostics = merge(modules, root_module, root.stem)
+    return Resolution(kb, diagnostics + merge_diagnostics, broken, hashes)
+
+
+def _identifier(stem: str) -> str:
+    name = "".join(c if c.isalnum() or c == "_" else "_" for c in stem) or "domain"
+    return name if not name[0].isdigit() else f"_{name}"
+
+
+class _Namespace:
+    """Declarations of one kind by name; reports the second of two equal names."""
+
+    def __init__(self, what: str, diagnostics: list[Diagnostic]) -> None:
+        self.what = what
+        self.items: dict[str, ir.Node] = {}
+        self.diagnostics = diagnostics
+
+    def add(self, name: str, node: ir.Node, others: Iterable[_Namespace] = ()) -> None:
+        first = self.items.get(name) or next((ns.items[name] for ns in others if name in ns.items), None)
+        if first is not None:
+            where = f" (first declared at {first.span})" if first.span else ""
+            self.diagnostics.append(
+                Diagnostic("TN205", f"{self.what} `{name}` is declared twice{where}", node.span,
+                           help="rename one of them or delete the duplicate")
+            )
+            return
+        if self.what == "type" and name in ir.BUILTIN_TYPES:
+            self.diagnostics.append(
+                Diagnostic("TN211", f"`{name}` is a built-in type and cannot be declared", node.span,
+                           help="choose another name for this type")
+            )
+            return
+        self.items[name] = node
+
+
+def merge(
+    modules: list[ir.Module], root: ir.Module | None, stem: str
+) -> tuple[ir.KnowledgeBase, list[Diagnostic]]:
+    """Merge parsed modules (imports first, root last) into one knowledge base."""
+    diagnostics: list[Diagnostic] = []
+    spaces = {
+        kind: _Namespace(what, diagnostics)
+        for kind, what in [
+            ("types", "type"),
+            ("predicates", "predicate"),
+            ("actions", "task word"),
+            ("tasks", "task word"),
+            ("planners", "planner"),
+            ("robots", "robot"),
+            ("problems", "problem"),
+            ("examples", "example"),
+            ("tests", "test"),
+        ]
+    }
+    words = (spaces["actions"], spaces["tasks"])
+    kinds: dict[type, str] = {
+        ir.TypeDecl: "types",
+        ir.PredicateDecl: "predicates",
+        ir.Action: "actions",
+        ir.Task: "tasks",
+        ir.Planner: "planners",
+        ir.Robot: "robots",
+        ir.Problem: "problems",
+        ir.Example: "examples",
+        ir.Test: "tests",
+    }
+    managers: list[ir.Manager] = []
+    domain: ir.Domain | None = None
+    for module in modules:
+        for declaration in module.declarations:
+            if isinstance(declaration, ir.Domain):
+                if module is root:
+                    domain = domain or declaration
+            elif isinstance(declaration, ir.Manager):
+                managers.append(declaration)
+            elif isinstance(declaration, ir.Import):
+                continue
+            else:
+                kind = kinds[type(declaration)]
+                others = [ns for ns in words if ns is not spaces[kind]] if kind in ("actions", "tasks") else []
+                spaces[kind].add(declaration.name, declaration, others)
+    kb = ir.KnowledgeBase(
+        domain=domain or ir.Domain(name=_identifier(stem)),
+        files=tuple(m.path for m in modules),
+        types=spaces["types"].items,
+        predicates=spaces["predicates"].items,
+        actions=spaces["actions"].items,
+        tasks=spaces["tasks"].items,
+        managers=tuple(managers),
+        planners=spaces["planners"].items,
+        robots=spaces["robots"].items,
+        problems=spaces["problems"].items,
+        examples=tuple(spaces["examples"].items.values()),
+        tests=spaces["tests"].items,
+    )
+    return kb, diagnostics

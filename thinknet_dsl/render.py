@@ -1,0 +1,97 @@
+"""Render diagnostics for people (`text`, `concise`) and for programs (`json`).
+
+Renderers are pure functions of the diagnostics and a way to read source lines.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from thinknet_dsl.diagnostics import CODES, Diagnostic
+
+#: Returns the lines of a source file, or None when it cannot be read.
+SourceLines = Callable[[str], list[str] | None]
+
+
+def disk_lines() -> SourceLines:
+    """A memoising reader of source files from disk."""
+    cache: dict[str, list[str] | None] = {}
+
+    def read(path: str) -> list[str] | None:
+        if path not in cache:
+            try:
+                cache[path] = Path(path).read_text(encoding="utf-8-sig").splitlines()
+            except (OSError, UnicodeDecodeError):
+                cache[path] = None
+        return cache[path]
+
+    return read
+
+
+def _location(d: Diagnostic) -> str:
+    return str(d.span) if d.span else "tnetc"
+
+
+def concise(diagnostics: Sequence[Diagnostic]) -> str:
+    """One line per finding: `path:line:col: CODE [severity] message`."""
+    return "".join(f"{_location(d)}: {d.code} [{d.level.value}] {d.message}\n" for d in diagnostics)
+
+
+def _excerpt(d: Diagnostic, lines: SourceLines) -> list[str]:
+    span = d.span
+    source = lines(span.file) if span else None
+    if not span or source is None or not 1 <= span.line <= len(source):
+        return []
+    text = source[span.line - 1].expandtabs(1)
+    end = span.end_column if span.end_line == span.line else len(text) + 1
+    width = max(1, min(end, len(text) + 1) - span.column)
+    gutter = " " * len(str(span.line))
+    return [
+        f"{gutter} |",
+        f"{span.line} | {text}",
+        f"{gutter} | {' ' * (span.column - 1)}{'^' * width}",
+    ]
+
+
+def text(diagnostics: Sequence[Diagnostic], lines: SourceLines) -> str:
+    """Findings with the source line, a caret under the span and the help line."""
+    out: list[str] = []
+    for d in diagnostics:
+        out.append(f"{_location(d)}: {d.code} [{d.level.value}] {d.message}")
+        excerpt = _excerpt(d, lines)
+        out.extend(excerpt)
+        if d.help:
+            pad = " " * (len(str(d.span.line)) if excerpt and d.span else 0)
+            out.append(f"{pad} = help: {d.help}")
+        out.append("")
+    return "\n".join(out)
+
+
+def summary(diagnostics: Sequence[Diagnostic], files: int) -> str:
+    counts = Counter(d.level.value for d in diagnostics)
+    if not diagnostics:
+        return f"All clear: {files} file(s) checked, no problems."
+    parts = [f"{counts[level]} {level}{'s' if counts[level] != 1 else ''}" for level in ("error", "warning", "info")]
+    return f"Found {', '.join(p for p in parts if not p.startswith('0 '))} in {files} file(s)."
+
+
+def as_json(diagnostics: Sequence[Diagnostic]) -> str:
+    """A stable JSON list: code, name, severity, message, help, span (1-based)."""
+    rows = [
+        {
+            "code": d.code,
+            "name": CODES[d.code].name,
+            "severity": d.level.value,
+            "message": d.message,
+            "help": d.help,
+            "span": d.span.model_dump() if d.span else None,
+        }
+        for d in diagnostics
+    ]
+    return json.dumps(rows, indent=2, ensure_ascii=False) + "\n"
+
+
+FORMATS: dict[str, Callable[..., str]] = {"text": text, "concise": concise, "json": as_json}
