@@ -9,12 +9,12 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 from thinknet_dsl.model.ir import Span
 
 
-class Severity(str, Enum):
+class Severity(StrEnum):
     ERROR = "error"
     WARNING = "warning"
     INFO = "info"
@@ -46,6 +46,8 @@ CODES: dict[str, Code] = _codes(
     ("TN001", "unreadable-file", E, "A file cannot be read or is not UTF-8 text."),
     ("TN002", "import-not-found", E, "An `import` names a file that does not exist."),
     ("TN003", "import-cycle", E, "Files import each other in a cycle."),
+    ("TN006", "unknown-kb-type", W, "An imported parameter type has no .tnet equivalent; `text` is used."),
+    ("TN007", "invalid-kb-json", E, "The imported JSON does not have the knowledge-base shape."),
     ("TN101", "syntax-error", E, "The parser met a token it did not expect."),
     ("TN102", "invalid-character", E, "A character that cannot start any token."),
     ("TN103", "unterminated-string", E, "A string literal has no closing quote."),
@@ -113,9 +115,16 @@ class Diagnostic:
 
 
 def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:
-    """A help line naming the closest candidate to a misspelt `name`, if any is close."""
-    close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
-    return f"did you mean `{close[0]}`?" if close else None
+    """A help line naming the closest candidate to a misspelt `name`, if any is close.
+
+    Case is ignored: `pickpart` finds `PickPart` first, then `PikcPart` finds it by spelling.
+    """
+    by_lower: dict[str, str] = {}
+    for candidate in candidates:
+        by_lower.setdefault(candidate.lower(), candidate)
+    key = name.lower()
+    close = [key] if key in by_lower else difflib.get_close_matches(key, list(by_lower), n=1, cutoff=0.6)
+    return f"did you mean `{by_lower[close[0]]}`?" if close else None
 
 
 def has_errors(diagnostics: Iterable[Diagnostic]) -> bool:

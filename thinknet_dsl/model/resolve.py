@@ -108,8 +108,9 @@ def load(root: Path, reader: Reader = _read_disk) -> Resolution:
     return Resolution(kb, diagnostics + merge_diagnostics, broken, hashes)
 
 
-def _identifier(stem: str) -> str:
-    name = "".join(c if c.isalnum() or c == "_" else "_" for c in stem) or "domain"
+def identifier(stem: str) -> str:
+    """A file stem made into a valid `.tnet` name (for default domain names)."""
+    name = "".join(c if c.isascii() and (c.isalnum() or c == "_") else "_" for c in stem) or "domain"
     return name if not name[0].isdigit() else f"_{name}"
 
 
@@ -186,7 +187,7 @@ def merge(
                 others = [ns for ns in words if ns is not spaces[kind]] if kind in ("actions", "tasks") else []
                 spaces[kind].add(declaration.name, declaration, others)
     kb = ir.KnowledgeBase(
-        domain=domain or ir.Domain(name=_identifier(stem)),
+        domain=domain or ir.Domain(name=identifier(stem)),
         files=tuple(m.path for m in modules),
         types=spaces["types"].items,
         predicates=spaces["predicates"].items,

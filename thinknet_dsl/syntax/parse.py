@@ -292,11 +292,9 @@ class _Builder(Transformer):
 
     requires_stmt = _statement("requires")
     effect_stmt = _statement("effect")
-    subtasks_stmt = _statement("subtasks")
     sequence_stmt = _statement("sequence")
     tasks_stmt = _statement("tasks")
     can_stmt = _statement("can")
-    objects_stmt = _statement("objects")
     output_stmt = _statement("output")
     start_stmt = _statement("task")
     test_problem_stmt = _statement("problem")
@@ -313,6 +311,12 @@ class _Builder(Transformer):
     template_stmt = _text_statement("template")
     describe_stmt = _text_statement("describe")
     replay_stmt = _text_statement("replay")
+
+    def subtasks_stmt(self, *subtasks: ir.Subtask) -> _Statement:
+        return _Statement("subtasks", subtasks, subtasks)
+
+    def objects_stmt(self, *groups: tuple[ir.ObjectDecl, ...]) -> _Statement:
+        return _Statement("objects", groups, groups)
 
     def skill_stmt(self, name: Token, args: tuple[ir.Arg, ...] | None) -> _Statement:
         binding = ir.SkillBinding(name=str(name), args=args or (), span=self._span(name, args))
@@ -397,7 +401,7 @@ class _Builder(Transformer):
         self, docs: str | None, name: Token, params: tuple[ir.Param, ...] | None, text: ir.ConstValue | None
     ) -> ir.PredicateDecl:
         doc = "\n".join(p for p in (docs, text.value if text else None) if p)
-        return ir.PredicateDecl(name=str(name), params=params or (), doc=doc, span=self._span(name, params))
+        return ir.PredicateDecl(name=str(name), params=params or (), doc=doc, span=self._span(name))
 
     def action_decl(
         self, docs: str | None, name: Token, params: tuple[ir.Param, ...] | None, *body: _Statement
@@ -415,7 +419,7 @@ class _Builder(Transformer):
             has_requires="requires" in found,
             has_effect="effect" in found,
             skill=skill.value if skill else None,
-            span=self._span(name, params),
+            span=self._span(name),
         )
 
     def task_decl(
@@ -433,7 +437,7 @@ class _Builder(Transformer):
             until=until.value if until else None,
             rules=tuple(s.value for s in self._all(body, "rule")),
             clarify=tuple(s.value for s in self._all(body, "clarify")),
-            span=self._span(name, params),
+            span=self._span(name),
         )
 
     def entity_body(self, *body: _Statement) -> tuple[_Statement, ...]:
@@ -610,11 +614,12 @@ def _recover(text: str, path: str, first: Diagnostic) -> ParseResult:
     for begin, end in zip(starts, starts[1:]):
         chunk = text[begin:end]
         _builder.diagnostics = []
+        shifted = "\n" * (line - 1) + chunk
         try:
-            declarations.extend(_lark().parse("\n" * (line - 1) + chunk))
+            declarations.extend(_lark().parse(shifted))
             diagnostics.extend(_builder.diagnostics)
         except UnexpectedInput as error:
-            diagnostics.append(_syntax_diagnostic(error, text, path))
+            diagnostics.append(_syntax_diagnostic(error, shifted, path))
             broken.update(_DECLARING.findall(chunk[:200]))
         except RecursionError:
             diagnostics.append(_nesting_diagnostic(text, path))
