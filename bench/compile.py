@@ -25,14 +25,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-import lark  # noqa: E402
-from synthetic import synthetic_kb  # noqa: E402
+import lark
+from synthetic import synthetic_kb
 
-from thinknet_dsl.backends.prompt import emit_prompts  # noqa: E402
-from thinknet_dsl.check import check  # noqa: E402
-from thinknet_dsl.compiler import compile_file  # noqa: E402
-from thinknet_dsl.model.resolve import merge  # noqa: E402
-from thinknet_dsl.syntax.parse import grammar_text, parse_text  # noqa: E402
+from thinknet_dsl.backends.prompt import emit_prompts
+from thinknet_dsl.check import check
+from thinknet_dsl.compiler import compile_file
+from thinknet_dsl.model.resolve import merge
+from thinknet_dsl.syntax.parse import grammar_text, parse_text
 
 ROOT = Path(__file__).parent.parent
 

@@ -46,7 +46,8 @@ def synthetic_kb(words: int, seed: int = 7) -> str:
         sub = later[0] if later else a
         out += [
             f"/// Task number {t}: decompose into the handling of each item.",
-            f'task Task{t}(i: item "the item to work on", p: place "the target place", goal: text "what to achieve") {{',
+            f'task Task{t}(i: item "the item to work on", p: place "the target place",'
+            ' goal: text "what to achieve") {',
             f'  "Plan the steps that take the item to the target place for task {t}."',
             f"  subtasks {', '.join(children)}",
             f"  sequence {a}(i, p) ({b}(i, p) | {c}(i, p))? {sub}(i, p){{1,3}}",

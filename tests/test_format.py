@@ -1,18 +1,22 @@
-"""The canonical printer: round trips, idempotence, strings, pattern precedence."""
+"""The canonical printer: round trips, idempotence, strings, pattern precedence, long-line layout."""
 
 from __future__ import annotations
 
+import re
+import unicodedata
 from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from thinknet_dsl.backends.thinknet_kb import read_kb_json
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.compare import strip_spans
 from thinknet_dsl.syntax.format import format_module, format_pattern
-from thinknet_dsl.syntax.parse import parse_text
+from thinknet_dsl.syntax.parse import fold, parse_text
 
+REFERENCE = Path("/work/shared/reference/think_net_prompt/planner_LOAD.json")
 EXAMPLES = sorted((Path(__file__).resolve().parent.parent / "examples").glob("*.tnet"))
 
 EVERYTHING = '''
@@ -187,7 +191,7 @@ def test_fixture_details_survive() -> None:
     by_name = {getattr(d, "name", None): d for d in again.declarations}
     task = by_name["Assemble"]
     assert task.doc == "Assemble the kit.\n  Step by step.\n\nDone."
-    assert task.rules == ("One part per step.", "two\nline rule")
+    assert task.rules == ("One part per step.", "two line rule")
     assert [s.description for s in task.subtasks] == ["take exactly one", None, "", None]
     assert task.params[3].default == "默认"
     problem = by_name["desk_lamp"]
@@ -306,7 +310,7 @@ def test_docs_of_bodiless_declarations(doc: str) -> None:
     module = ir.Module(
         path="<string>",
         declarations=(
-            ir.Domain(name="d", doc=doc.strip()),
+            ir.Domain(name="d", doc=fold(doc.strip())),  # a domain doc comes only from `///` lines
             ir.TypeDecl(name="t", doc=doc),
             ir.PredicateDecl(name="p", doc=doc),
         ),
@@ -365,3 +369,287 @@ def test_single_subtask_and_single_object(source: str) -> None:
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
 def test_examples_round_trip(path: Path) -> None:
     assert_round_trip(parse_text(path.read_text(encoding="utf-8"), str(path)).module)
+
+
+# ----------------------------------------------------------------------------- long lines
+
+STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def columns(line: str) -> int:
+    return sum(2 if unicodedata.east_asian_width(char) in {"W", "F"} else 1 for char in line)
+
+
+def hanging(items: list[str], column: int, separator: str = ",") -> str:
+    """`items` one a line, every line after the first indented to `column`."""
+    return f"{separator}\n{' ' * column}".join(items)
+
+
+def formatted(source: str) -> str:
+    """`source` formatted, after checking that the layout round trips."""
+    return assert_round_trip(parsed(source))
+
+
+LONG_PARAMS = 'part: part "the part to fasten onto the base", tool: tool "the screwdriver to use", torque: float = 0.5'
+BROKEN_PARAMS = (
+    "(\n"
+    '  part: part "the part to fasten onto the base",\n'
+    '  tool: tool "the screwdriver to use",\n'
+    "  torque: float = 0.5,\n"
+    ")"
+)
+
+
+@pytest.mark.parametrize(
+    ("source", "expected"),
+    [
+        (
+            f"action Fasten({LONG_PARAMS}) {{ skill arm.fasten }}",
+            f"action Fasten{BROKEN_PARAMS} {{\n  skill arm.fasten\n}}\n",
+        ),
+        (f"action Fasten({LONG_PARAMS}) {{}}", f"action Fasten{BROKEN_PARAMS} {{}}\n"),
+        (f'task Fasten({LONG_PARAMS}) {{ rule "r" }}', f'task Fasten{BROKEN_PARAMS} {{\n  rule "r"\n}}\n'),
+        (f"predicate fastened({LONG_PARAMS})", f"predicate fastened{BROKEN_PARAMS}\n"),
+        (f"/// Doc.\npredicate fastened({LONG_PARAMS})", f"/// Doc.\npredicate fastened{BROKEN_PARAMS}\n"),
+        (f'predicate fastened({LONG_PARAMS}) " padded doc"', f'predicate fastened{BROKEN_PARAMS} " padded doc"\n'),
+    ],
+)
+def test_long_parameter_lists_are_one_a_line(source: str, expected: str) -> None:
+    assert formatted(source) == expected
+
+
+@pytest.mark.parametrize(
+    ("description", "broken"),
+    [("a" * 77, False), ("a" * 78, True), ("零" * 38 + "a", False), ("零" * 39, True)],
+)
+def test_parameter_lists_break_past_100_columns(description: str, broken: bool) -> None:
+    """`action A(x: text "…") {}` is 23 columns besides the description; wide characters count two."""
+    text = formatted(f'action A(x: text "{description}") {{}}')
+    one_line = f'action A(x: text "{description}") {{}}\n'
+    assert text == (f'action A(\n  x: text "{description}",\n) {{}}\n' if broken else one_line)
+
+
+def test_broken_predicates_leave_their_group() -> None:
+    text = formatted(f"predicate p predicate fastened({LONG_PARAMS}) predicate q")
+    assert text == f"predicate p\n\npredicate fastened{BROKEN_PARAMS}\n\npredicate q\n"
+
+
+def test_described_subtasks_are_one_a_line_in_a_column() -> None:
+    subtasks = 'LocateParts "find and locate every part", PickParts "take out every part", ClassifyParts'
+    source = f"task Assemble {{ subtasks {subtasks} }}"
+    assert formatted(source) == (
+        "task Assemble {\n"
+        '  subtasks LocateParts   "find and locate every part",\n'
+        '           PickParts     "take out every part",\n'
+        "           ClassifyParts\n"
+        "}\n"
+    )
+
+
+def test_subtask_descriptions_align_under_the_longest_name_even_when_empty() -> None:
+    source = 'task T { sequence A subtasks A, LongerName, B "" clarify x "say x" }'
+    assert formatted(source) == (
+        "task T {\n"
+        "  subtasks A,\n"
+        "           LongerName,\n"
+        '           B          ""\n'
+        "  sequence A\n"
+        '  clarify  x "say x"\n'
+        "}\n"
+    )
+
+
+@pytest.mark.parametrize(
+    ("names", "expected"),
+    [
+        (["A"], "  subtasks A"),
+        (["A", "B"], "  subtasks A, B"),
+        (["Stepping"] * 8 + ["Finishing"], "  subtasks " + ", ".join(["Stepping"] * 8 + ["Finishing"])),
+        (["Stepping"] * 8 + ["Finishings"], "  subtasks " + hanging(["Stepping"] * 8 + ["Finishings"], 11)),
+    ],
+)
+def test_subtasks_without_descriptions_break_only_past_100_columns(names: list[str], expected: str) -> None:
+    """`  subtasks `, eight names of 8 characters, one of 9 and eight `, ` make exactly 100 columns."""
+    assert formatted(f"task T {{ subtasks {', '.join(names)} }}") == f"task T {{\n{expected}\n}}\n"
+
+
+def test_one_described_subtask_stays_on_its_line() -> None:
+    assert formatted('task T { subtasks A "only one" }') == 'task T {\n  subtasks A "only one"\n}\n'
+
+
+@pytest.mark.parametrize(("last", "broken"), [("clean(base)", False), ("clean(base_plate)", True)])
+def test_long_atom_lists_break_after_commas(last: str, broken: bool) -> None:
+    atoms = ["holding(p)", "aligned(p, base)", "tool_ready(screwdriver)", "not fastened(p, base)", last]
+    source = f"action Fasten(p: part) {{ effect fastened(p, base) requires {', '.join(atoms)} }}"
+    requires = hanging(atoms, 11) if broken else ", ".join(atoms)
+    assert formatted(source) == f"action Fasten(p: part) {{\n  requires {requires}\n  effect   fastened(p, base)\n}}\n"
+
+
+LONG_NAMES = [
+    "LocateEveryPart",
+    "PickEveryPart",
+    "ClassifyEveryPart",
+    "PlanTheAssembly",
+    "AssembleEveryPart",
+    "CheckTheAssembly",
+    "ReportCompletion",
+]
+
+
+def test_long_name_lists_break_aligned_after_the_keyword() -> None:
+    names = ", ".join(LONG_NAMES)
+    source = f'robot arm {{ can {names} limit reach 0.85 }} planner p {{ template "t.j2" tasks {names} }}'
+    assert formatted(source) == (
+        "robot arm {\n"
+        f"  can   {hanging(LONG_NAMES, 8)}\n"
+        "  limit reach 0.85\n"
+        "}\n"
+        "\n"
+        "planner p {\n"
+        f"  tasks    {hanging(LONG_NAMES, 11)}\n"
+        '  template "t.j2"\n'
+        "}\n"
+    )
+
+
+def test_long_objects_continue_with_aliases_and_properties() -> None:
+    aliases = '"half ball", "dome", "lamp shade", "the white cover on top"'
+    source = f'problem p {{ objects {{ shade: part "half a ping-pong ball" aka {aliases} {{ color = "white" }} }} }}'
+    assert formatted(source) == (
+        "problem p {\n"
+        "  objects {\n"
+        '    shade: part "half a ping-pong ball"\n'
+        f"      aka {aliases}\n"
+        '      { color = "white" }\n'
+        "  }\n"
+        "}\n"
+    )
+
+
+@pytest.mark.parametrize(("count", "broken"), [(39, False), (40, True)])
+def test_object_lines_count_wide_characters_twice(count: int, broken: bool) -> None:
+    """`    s: part "…" aka "a"` is 22 columns besides the description, which takes two per character."""
+    head = f'    s: part "{"零" * count}"'
+    text = formatted(f'problem p {{ objects {{ {head.strip()} aka "a" }} }}')
+    line = f'{head}\n      aka "a"' if broken else f'{head} aka "a"'
+    assert text == f"problem p {{\n  objects {{\n{line}\n  }}\n}}\n"
+
+
+def test_long_aliases_and_properties_break_again_on_their_own_lines() -> None:
+    aliases = [f'"alias number {i}"' for i in range(8)]
+    properties = [f'key{i} = "value number {i}"' for i in range(5)]
+    source = f"problem p {{ objects {{ s: part aka {', '.join(aliases)} {{ {', '.join(properties)} }} }} }}"
+    assert formatted(source) == (
+        "problem p {\n"
+        "  objects {\n"
+        "    s: part\n"
+        f"      aka {hanging(aliases, 10)}\n"
+        f"      {{ {hanging(properties, 8)} }}\n"
+        "  }\n"
+        "}\n"
+    )
+
+
+def test_long_problem_statements_break_aligned_under_the_first_item() -> None:
+    goal = [
+        "attached(wire, shade)",
+        "attached(wire, bulb)",
+        "attached(wire, cap)",
+        "attached(weight, cap)",
+        "attached(shade, cap)",
+        "reported",
+    ]
+    args = ['object="a small desk lamp"', 'position="in front of the robot arm"', 'info="make it from the parts"']
+    source = f"problem p {{ init {{ a }} goal {{ {', '.join(goal)} }} task Build({', '.join(args)}) }}"
+    assert formatted(source) == (
+        f"problem p {{\n  init {{ a }}\n  goal {{ {hanging(goal, 9)} }}\n  task Build({hanging(args, 13)})\n}}\n"
+    )
+
+
+def test_long_examples_tests_and_skills_break_aligned_under_the_first_item() -> None:
+    inputs = ['guide = "screw the four legs into the holes under the seat"', "n = 4", 'note = "felt pad last"']
+    outputs = ['PlanAssembly(guide="legs first")', 'PlanAssembly(guide="then the caps")', "AssembleParts(part=pad)"]
+    calls = ["LocateParts", "PickPart(part=bracket_1)", "PlacePart(part=bracket_1, onto=chassis)", "FinalCheck"]
+    args = ["part=bracket_1", "onto=chassis", "torque=0.5", 'label="front-left bracket"', "slow=true", "tries=3"]
+    source = (
+        f"example e for T {{ input {{ {', '.join(inputs)} }} output {{ {' '.join(outputs)} }} }}"
+        f" test t {{ check plan contains {' '.join(calls)} assert plan equals {{ {' '.join(calls)} }}"
+        f" check plan equals {{}} }} action A {{ skill arm.fasten({', '.join(args)}) }}"
+    )
+    assert formatted(source) == (
+        "example e for T {\n"
+        f"  input  {{ {hanging(inputs, 11)} }}\n"
+        f"  output {{ {hanging(outputs, 11, '')} }}\n"
+        "}\n\n"
+        "test t {\n"
+        f"  check  plan contains {hanging(calls, 23, '')}\n"
+        f"  assert plan equals {{ {hanging(calls, 23, '')} }}\n"
+        "  check  plan equals {}\n"
+        "}\n\n"
+        "action A {\n"
+        f"  skill arm.fasten({hanging(args, 19)})\n"
+        "}\n"
+    )
+
+
+def test_long_alternations_break_before_each_bar() -> None:
+    source = (
+        "task T { sequence LocateParts PickParts ClassifyParts PlanAssembly"
+        " | LocateParts PlanAssembly FinalCheck | (ReportCompletion | FinalCheck) }"
+    )
+    assert formatted(source) == (
+        "task T {\n"
+        "  sequence LocateParts PickParts ClassifyParts PlanAssembly\n"
+        "           | LocateParts PlanAssembly FinalCheck\n"
+        "           | (ReportCompletion | FinalCheck)\n"
+        "}\n"
+    )
+
+
+def test_long_patterns_without_a_top_level_bar_stay_on_one_line() -> None:
+    pattern = (
+        "(LocateParts PickParts | ClassifyParts) PlanAssembly LocateParts PlanAssembly FinalCheck ReportCompletion"
+    )
+    assert formatted(f"task T {{ sequence {pattern} }}") == f"task T {{\n  sequence {pattern}\n}}\n"
+
+
+def test_reference_knowledge_base_layout() -> None:
+    if not REFERENCE.exists():
+        pytest.skip("the paper's knowledge base is not available")
+    module, diagnostics = read_kb_json(REFERENCE)
+    assert diagnostics == [] and module is not None
+    text = assert_round_trip(module)
+    assert "\ntask LOAD(\n  object: text " in text
+    assert '  subtasks LocateParts      "' in text
+    assert "\n           ClassifyParts,\n" in text
+    for line in text.splitlines():
+        assert columns(line) <= 100 or len(STRING.findall(line)) == 1, line
+
+
+IDENTIFIERS = st.from_regex(r"[A-Z][a-z]{0,14}", fullmatch=True)
+DESCRIPTIONS = st.one_of(st.none(), st.text(alphabet="ab 零", max_size=40))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(IDENTIFIERS, DESCRIPTIONS), min_size=1, max_size=12))
+def test_random_lists_stay_within_100_columns(entries: list[tuple[str, str | None]]) -> None:
+    """Every list breaks where it may: only a line with a string is ever wider than 100 columns."""
+    names = [name for name, _ in entries]
+    params = tuple(ir.Param(name=f"x{n}", type=ir.TypeRef(name="text"), description=d or "") for n, d in entries)
+    atoms = tuple(ir.Atom(predicate=f"p{n}", args=(ir.ObjectValue(name=f"o{n}"),)) for n in names)
+    task = ir.Task(
+        name="T",
+        params=params,
+        subtasks=tuple(ir.Subtask(name=n, description=d) for n, d in entries),
+        sequences=(ir.Choice(options=tuple(map(word, names))),) if len(names) > 1 else (),
+    )
+    action = ir.Action(name="A", params=params, requires=atoms, effect=atoms, has_requires=True, has_effect=True)
+    robot = ir.Robot(name="r", can=tuple(ir.NameRef(name=n) for n in names))
+    problem = ir.Problem(
+        name="p",
+        goal=atoms,
+        start=ir.Call(name="T", args=tuple(ir.Arg(name=f"x{n}", value=ir.ObjectValue(name=f"o{n}")) for n in names)),
+    )
+    text = assert_round_trip(ir.Module(path="<string>", declarations=(task, action, robot, problem)))
+    for line in text.splitlines():
+        assert columns(line) <= 100 or '"' in line, line

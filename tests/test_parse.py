@@ -24,10 +24,32 @@ def test_domain_import_and_doc_comments() -> None:
         '/// The house.\n/// Second line.\ndomain kitchen "Cook things."\nimport "lib/common.tnet"'
     )
     assert domain == ir.Domain(
-        name="kitchen", description="Cook things.", doc="The house.\nSecond line.", span=domain.span
+        name="kitchen", description="Cook things.", doc="The house. Second line.", span=domain.span
     )
     assert imported.path == "lib/common.tnet"
     assert (domain.span.line, domain.span.column) == (3, 8)
+
+
+def test_wrapped_text_is_folded_like_markdown() -> None:
+    source = '''
+/// First paragraph
+/// wraps here.
+///
+/// - a list item
+/// - another one
+///     indented stays
+domain d """
+    The guide
+    wraps too.
+
+    1. step one
+    2) step two
+"""
+'''
+    domain = only(source)
+    assert domain.doc == "First paragraph wraps here.\n\n- a list item\n- another one\n    indented stays"
+    assert domain.description == "The guide wraps too.\n\n1. step one\n2) step two"
+    assert only('domain d "one\\ntwo"').description == "one\ntwo"  # escapes in one-line strings stay
 
 
 def test_four_slashes_are_a_plain_comment() -> None:

@@ -129,16 +129,32 @@ def _fail(message: str, code: int = EXIT_USAGE) -> None:
 
 @main.command(name="compile")
 @click.argument("file", type=click.Path(path_type=Path))
-@click.option("--target", "-t", "targets", multiple=True, default=["prompt"], show_default=True,
-              help=f"What to emit: {', '.join(TARGETS)} (repeatable).")
+@click.option(
+    "--target",
+    "-t",
+    "targets",
+    multiple=True,
+    default=["prompt"],
+    show_default=True,
+    help=f"What to emit: {', '.join(TARGETS)} (repeatable).",
+)
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path), default=Path("out"), show_default=True)
 @click.option("--problem", default=None, help="Restrict object parameters to this problem's objects.")
-@click.option("--templates", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
-              help="A folder of jinja2 templates that override the built-in ones.")
+@click.option(
+    "--templates",
+    type=click.Path(file_okay=False, exists=True, path_type=Path),
+    default=None,
+    help="A folder of jinja2 templates that override the built-in ones.",
+)
 @with_cache_options
 def compile_command(
-    file: Path, targets: tuple[str, ...], out: Path, problem: str | None, templates: Path | None,
-    cache_dir: Path | None, no_cache: bool,
+    file: Path,
+    targets: tuple[str, ...],
+    out: Path,
+    problem: str | None,
+    templates: Path | None,
+    cache_dir: Path | None,
+    no_cache: bool,
 ) -> None:
     """Compile FILE to prompts, reply schemas, the IR as JSON or the original KB format."""
     from thinknet_dsl.compiler import compile_file
@@ -173,8 +189,9 @@ def compile_command(
 
 @main.command(name="import")
 @click.argument("source", type=click.Path(path_type=Path))
-@click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="The .tnet file to write.")
+@click.option(
+    "-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="The .tnet file to write."
+)
 def import_command(source: Path, out: Path) -> None:
     """Import a knowledge base in the Think_Net paper's JSON format and write it as .tnet."""
     from thinknet_dsl.backends.thinknet_kb import read_kb_json
@@ -196,8 +213,13 @@ def import_command(source: Path, out: Path) -> None:
 @main.command()
 @click.argument("file", type=click.Path(path_type=Path))
 @click.option("--format", "fmt", type=click.Choice(["mermaid", "dot"]), default="mermaid", show_default=True)
-@click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write the graph here instead of standard output.")
+@click.option(
+    "-o",
+    "--out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the graph here instead of standard output.",
+)
 @with_cache_options
 def graph(file: Path, fmt: str, out: Path | None, cache_dir: Path | None, no_cache: bool) -> None:
     """Draw the task-word graph: may-generate and may-follow edges, recursion marked."""

@@ -67,7 +67,7 @@ def text(diagnostics: Sequence[Diagnostic], lines: SourceLines) -> str:
             pad = " " * (len(str(d.span.line)) if excerpt and d.span else 0)
             out.append(f"{pad} = help: {d.help}")
         out.append("")
-    return "\n".join(out)
+    return "\n".join(out) + "\n" if out else ""
 
 
 def summary(diagnostics: Sequence[Diagnostic], files: int) -> str:

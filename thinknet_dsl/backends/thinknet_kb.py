@@ -77,8 +77,14 @@ def read_kb_json(path: Path) -> tuple[ir.Module | None, list[Diagnostic]]:
         parsed = json.loads(text)
     except json.JSONDecodeError as error:
         span = ir.Span(shown, error.lineno, error.colno, error.lineno, error.colno + 1)
-        return None, [Diagnostic("TN007", f"this is not valid JSON: {error.msg}", span,
-                                 help="fix the JSON syntax (the paper's own example inputs often need this)")]
+        return None, [
+            Diagnostic(
+                "TN007",
+                f"this is not valid JSON: {error.msg}",
+                span,
+                help="fix the JSON syntax (the paper's own example inputs often need this)",
+            )
+        ]
     return import_kb(parsed, shown)
 
 

@@ -9,7 +9,7 @@ names in a `KnowledgeBase` without error diagnostics resolve.
 
 from __future__ import annotations
 
-from typing import Any, Literal, NamedTuple, Union
+from typing import Any, Literal, NamedTuple
 
 from pydantic import BaseModel, ConfigDict, Field, GetCoreSchemaHandler
 from pydantic_core import CoreSchema, core_schema
@@ -70,9 +70,9 @@ class NameRef(Node):
 
 # ----------------------------------------------------------------------------- values
 
-Scalar = Union[str, int, float, bool]
+Scalar = str | int | float | bool
 #: A literal value in source: strings, numbers, booleans and (nested) lists of them.
-LiteralValue = Union[Scalar, list[Any]]
+LiteralValue = Scalar | list[Any]
 
 
 class ObjectValue(Node):
@@ -177,7 +177,7 @@ class Repeat(Node):
     high: int | None
 
 
-Pattern = Union[Word, Concat, Choice, Repeat]
+Pattern = Word | Concat | Choice | Repeat
 
 
 # ----------------------------------------------------------------------------- task words
@@ -230,7 +230,7 @@ class Task(Node):
     clarify: tuple[Clarify, ...] = ()
 
 
-TaskWord = Union[Action, Task]
+TaskWord = Action | Task
 
 
 # ----------------------------------------------------------------------------- entities
@@ -340,20 +340,9 @@ class Import(Node):
     path: str
 
 
-Declaration = Union[
-    Domain,
-    Import,
-    TypeDecl,
-    PredicateDecl,
-    Action,
-    Task,
-    Manager,
-    Planner,
-    Robot,
-    Problem,
-    Example,
-    Test,
-]
+Declaration = (
+    Domain | Import | TypeDecl | PredicateDecl | Action | Task | Manager | Planner | Robot | Problem | Example | Test
+)
 
 
 class Module(Node):

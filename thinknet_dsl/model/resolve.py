@@ -73,8 +73,14 @@ def load(root: Path, reader: Reader = _read_disk) -> Resolution:
         shown = display_path(path)
         if path in stack:
             chain = " -> ".join(display_path(p) for p in (*stack[stack.index(path) :], path))
-            diagnostics.append(Diagnostic("TN003", f"import cycle: {chain}", via.span if via else None,
-                                          help="move the shared declarations into a file both can import"))
+            diagnostics.append(
+                Diagnostic(
+                    "TN003",
+                    f"import cycle: {chain}",
+                    via.span if via else None,
+                    help="move the shared declarations into a file both can import",
+                )
+            )
             return
         if path in done:
             return
@@ -85,8 +91,14 @@ def load(root: Path, reader: Reader = _read_disk) -> Resolution:
             if via is None:
                 diagnostics.append(Diagnostic("TN001", f"cannot read `{shown}`: {reason}", None))
             else:
-                diagnostics.append(Diagnostic("TN002", f"cannot import `{via.path}`: {reason}", via.span,
-                                              help=f"the path is relative to `{display_path(stack[-1].parent)}`"))
+                diagnostics.append(
+                    Diagnostic(
+                        "TN002",
+                        f"cannot import `{via.path}`: {reason}",
+                        via.span,
+                        help=f"the path is relative to `{display_path(stack[-1].parent)}`",
+                    )
+                )
             return
         done.add(path)
         hashes[shown] = hashlib.sha256(data).hexdigest()
@@ -127,22 +139,28 @@ class _Namespace:
         if first is not None:
             where = f" (first declared at {first.span})" if first.span else ""
             self.diagnostics.append(
-                Diagnostic("TN205", f"{self.what} `{name}` is declared twice{where}", node.span,
-                           help="rename one of them or delete the duplicate")
+                Diagnostic(
+                    "TN205",
+                    f"{self.what} `{name}` is declared twice{where}",
+                    node.span,
+                    help="rename one of them or delete the duplicate",
+                )
             )
             return
         if self.what == "type" and name in ir.BUILTIN_TYPES:
             self.diagnostics.append(
-                Diagnostic("TN211", f"`{name}` is a built-in type and cannot be declared", node.span,
-                           help="choose another name for this type")
+                Diagnostic(
+                    "TN211",
+                    f"`{name}` is a built-in type and cannot be declared",
+                    node.span,
+                    help="choose another name for this type",
+                )
             )
             return
         self.items[name] = node
 
 
-def merge(
-    modules: list[ir.Module], root: ir.Module | None, stem: str
-) -> tuple[ir.KnowledgeBase, list[Diagnostic]]:
+def merge(modules: list[ir.Module], root: ir.Module | None, stem: str) -> tuple[ir.KnowledgeBase, list[Diagnostic]]:
     """Merge parsed modules (imports first, root last) into one knowledge base."""
     diagnostics: list[Diagnostic] = []
     spaces = {

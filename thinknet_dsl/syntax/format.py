@@ -6,6 +6,13 @@ The canonical form:
 - declarations are separated by a blank line, except runs of one-line declarations of one
   kind (`import`, `type`, `predicate`) which stay together; bodies are indented two spaces,
   one statement a line, the values aligned after the body's longest keyword;
+- lines are at most `WIDTH` columns wide (East Asian wide characters count two) where a break
+  can help, and a string is never split: a parameter list too wide for its header line becomes
+  one parameter a line; a too wide statement list (atoms, names, subtasks, call arguments, the
+  calls of `output` and `plan`, `input` values, and the alternatives of a `sequence`) becomes one
+  item a line aligned under the first, `|` leading each alternative; `subtasks` with any
+  description are always one a line, their descriptions in a column; a too wide object
+  continues with its `aka` and its properties on lines of their own, broken again when needed;
 - a declaration's `doc` is a leading string statement in declarations with a body and
   `///` comments on `domain`, `type` and `predicate` (a `type` or `predicate` doc that
   `///` cannot carry exactly, such as one with surrounding blanks, becomes its trailing
@@ -24,16 +31,35 @@ The IR a parser produces always fits; hand-built IR must keep to what the gramma
 from __future__ import annotations
 
 import math
+import unicodedata
 from collections.abc import Callable, Iterable
-from typing import Any
+from typing import Any, NamedTuple
 
 from thinknet_dsl.model import ir
+from thinknet_dsl.syntax.parse import fold, string_value
 
 INDENT = "  "
+#: The widest line the layout aims for.
+WIDTH = 100
 
 _ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\t": "\\t", "\r": "\\r", "\0": "\\0"}
+_JOINERS = {",": ", ", "|": " | ", "": " "}
 _PRECEDENCE = {ir.Choice: 0, ir.Concat: 1, ir.Repeat: 2, ir.Word: 3}
-_Statements = list[tuple[str, str]]
+
+
+class _List(NamedTuple):
+    """Items between `open` and `close`: one a line, aligned under the first, when their line is too wide."""
+
+    items: list[str]
+    open: str = ""
+    close: str = ""
+    #: `,` ends each broken line but the last, `|` leads each but the first, `` (blanks alone) neither.
+    separator: str = ","
+    #: Break even when the line fits.
+    always: bool = False
+
+
+_Statements = list[tuple[str, str | _List]]
 #: Kinds whose one-line declarations are not separated by blank lines.
 _GROUPED = (ir.Import, ir.TypeDecl, ir.PredicateDecl)
 
@@ -89,7 +115,34 @@ def _text(text: str, indent: str) -> str:
     if len(lines) == 1 or text != text.strip() or any(line and not line.strip(" ") for line in lines):
         return _quote(text)
     body = "\n".join(indent + line if line else "" for line in _escape(text, long=True).split("\n"))
-    return f'"""\n{body}\n{indent}"""'
+    literal = f'"""\n{body}\n{indent}"""'
+    return literal if string_value(literal) == text else _quote(text)
+
+
+def _width(line: str) -> int:
+    """The columns `line` takes, wide and full-width characters counting two."""
+    return sum(2 if unicodedata.east_asian_width(char) in {"W", "F"} else 1 for char in line)
+
+
+def _flat(value: str | _List) -> str:
+    """`value` on one line."""
+    if isinstance(value, str):
+        return value
+    return value.open + _JOINERS[value.separator].join(value.items) + value.close
+
+
+def _fit(prefix: str, value: str | _List) -> str:
+    """`prefix` and `value` on one line, or `value`'s items a line each when that line is too wide."""
+    line = prefix + _flat(value)
+    if isinstance(value, str) or len(value.items) < 2 or (not value.always and _width(line) <= WIDTH):
+        return line
+    items, separator = value.items, value.separator
+    if separator == "|":
+        lines = [items[0], *(f"| {item}" for item in items[1:])]
+    else:
+        lines = [item + separator for item in items[:-1]] + [items[-1]]
+    head = prefix + value.open
+    return head + ("\n" + " " * _width(head)).join(lines) + value.close
 
 
 def _doc_comment(doc: str) -> str:
@@ -115,13 +168,21 @@ def _names(refs: Iterable[ir.NameRef]) -> str:
     return ", ".join(ref.name for ref in refs)
 
 
+def _name_list(refs: Iterable[ir.NameRef]) -> _List:
+    return _List([ref.name for ref in refs])
+
+
 def _arg(arg: ir.Arg) -> str:
     value = arg.value.name if isinstance(arg.value, ir.ObjectValue) else _literal(arg.value.value)
     return f"{arg.name}={value}" if arg.name else value
 
 
 def _call(call: ir.Call | ir.SkillBinding) -> str:
-    return f"{call.name}({', '.join(map(_arg, call.args))})" if call.args else call.name
+    return _flat(_call_list(call))
+
+
+def _call_list(call: ir.Call | ir.SkillBinding) -> str | _List:
+    return _List([_arg(arg) for arg in call.args], f"{call.name}(", ")") if call.args else call.name
 
 
 def _atom(atom: ir.Atom) -> str:
@@ -129,12 +190,13 @@ def _atom(atom: ir.Atom) -> str:
     return f"{'not ' if atom.negated else ''}{atom.predicate}{args}"
 
 
-def _atoms(atoms: Iterable[ir.Atom]) -> str:
-    return ", ".join(map(_atom, atoms))
+def _atoms(atoms: Iterable[ir.Atom]) -> list[str]:
+    return [_atom(atom) for atom in atoms]
 
 
-def _braced(items: list[str], separator: str = ", ") -> str:
-    return f"{{ {separator.join(items)} }}" if items else "{}"
+def _braced(items: list[str], separator: str = ",", before: str = "") -> str | _List:
+    """`before{ items }`, or `before{}` without items."""
+    return _List(items, f"{before}{{ ", " }", separator) if items else f"{before}{{}}"
 
 
 def _assignments(values: dict[str, Any]) -> list[str]:
@@ -152,8 +214,12 @@ def _param(param: ir.Param) -> str:
     return text + (f" {_quote(param.description)}" if param.description else "")
 
 
-def _params(params: tuple[ir.Param, ...]) -> str:
-    return f"({', '.join(map(_param, params))})" if params else ""
+def _signature(head: str, params: tuple[ir.Param, ...], tail: str) -> str:
+    """`head(params)tail` on one line, or one parameter a line when that line is too wide."""
+    line = f"{head}({', '.join(map(_param, params))}){tail}" if params else head + tail
+    if not params or _width(line) <= WIDTH:
+        return line
+    return "".join([f"{head}(\n", *(f"{INDENT}{_param(param)},\n" for param in params), f"){tail}"])
 
 
 def _pattern(pattern: ir.Pattern, context: int) -> str:
@@ -177,39 +243,57 @@ def _suffix(low: int, high: int | None) -> str:
     return f"{{{low}}}" if low == high else f"{{{low},{high}}}"
 
 
-def _subtask(subtask: ir.Subtask) -> str:
-    return subtask.name if subtask.description is None else f"{subtask.name} {_quote(subtask.description)}"
+def _sequence(pattern: ir.Pattern) -> str | _List:
+    """A pattern; an alternation breaks before its `|`s when too wide."""
+    if isinstance(pattern, ir.Choice):
+        return _List([_pattern(option, 1) for option in pattern.options], separator="|")
+    return format_pattern(pattern)
 
 
-def _object(decl: ir.ObjectDecl) -> str:
-    text = f"{decl.name}: {decl.type.name}"
+def _subtasks(subtasks: tuple[ir.Subtask, ...]) -> _List:
+    """Subtask entries; with any description, one a line and the descriptions in a column."""
+    described = any(subtask.description is not None for subtask in subtasks)
+    width = max(len(subtask.name) for subtask in subtasks)
+    items = [s.name if s.description is None else f"{s.name.ljust(width)} {_quote(s.description)}" for s in subtasks]
+    return _List(items, always=described)
+
+
+def _object(decl: ir.ObjectDecl, indent: str) -> str:
+    """An object's line at `indent`; when too wide, its aliases and properties continue on lines of their own."""
+    head = f"{indent}{decl.name}: {decl.type.name}"
     if decl.count is not None:
-        text += f"[{decl.count}]"
+        head += f"[{decl.count}]"
     if decl.description:
-        text += f" {_quote(decl.description)}"
-    if decl.aliases:
-        text += f" aka {', '.join(map(_quote, decl.aliases))}"
-    return text + (f" {_braced(_assignments(decl.properties))}" if decl.properties else "")
+        head += f" {_quote(decl.description)}"
+    parts: list[str | _List] = [_List([_quote(alias) for alias in decl.aliases], "aka ")] if decl.aliases else []
+    if decl.properties:
+        parts.append(_braced(_assignments(decl.properties)))
+    line = " ".join([head, *map(_flat, parts)])
+    if _width(line) <= WIDTH:
+        return line
+    return "\n".join([head, *(_fit(indent + INDENT, part) for part in parts)])
 
 
-def _expectation(expectation: ir.Expectation) -> str:
+def _expectation(expectation: ir.Expectation) -> str | _List:
     calls = [_call(call) for call in expectation.calls]
     return {
         "solvable": "solvable",
         "goal": "goal reached",
-        "contains": f"plan contains {' '.join(calls)}",
-        "equals": f"plan equals {_braced(calls, ' ')}",
+        "contains": _List(calls, "plan contains ", separator=""),
+        "equals": _braced(calls, "", "plan equals "),
         "steps": f"steps {expectation.compare} {expectation.count}",
         "expands": f"expands {expectation.task.name if expectation.task else ''}",
     }[expectation.what]
 
 
-def _body(head: str, doc: str, statements: _Statements) -> str:
-    """`head { ... }` with the doc string first and the statements' values aligned."""
+def _body(head: str, doc: str, statements: _Statements, params: tuple[ir.Param, ...] = ()) -> str:
+    """`head(params) { ... }` with the doc string first and the statements' values aligned."""
     lines = [INDENT + _text(doc, INDENT)] if doc else []
     width = max((len(keyword) for keyword, _ in statements), default=0)
-    lines += [f"{INDENT}{keyword.ljust(width)} {value}" for keyword, value in statements]
-    return "\n".join([f"{head} {{", *lines, "}"]) if lines else f"{head} {{}}"
+    lines += [_fit(f"{INDENT}{keyword.ljust(width)} ", value) for keyword, value in statements]
+    if not lines:
+        return _signature(head, params, " {}")
+    return "\n".join([_signature(head, params, " {"), *lines, "}"])
 
 
 def _optional(keyword: str, text: str | None) -> _Statements:
@@ -228,11 +312,11 @@ def _import(decl: ir.Import) -> str:
     return f"import {_quote(decl.path)}"
 
 
-def _documented(doc: str, text: str) -> str:
+def _documented(doc: str, head: str, params: tuple[ir.Param, ...] = ()) -> str:
     """A bodiless declaration with its doc as `///` lines, or as a trailing string when they cannot carry it."""
-    if doc == doc.strip():
-        return _doc_comment(doc) + text
-    return f"{text} {_quote(doc)}"
+    if doc == doc.strip() and fold(doc) == doc:
+        return _doc_comment(doc) + _signature(head, params, "")
+    return _signature(head, params, f" {_quote(doc)}")
 
 
 def _type_decl(decl: ir.TypeDecl) -> str:
@@ -241,29 +325,29 @@ def _type_decl(decl: ir.TypeDecl) -> str:
 
 
 def _predicate(decl: ir.PredicateDecl) -> str:
-    return _documented(decl.doc, f"predicate {decl.name}{_params(decl.params)}")
+    return _documented(decl.doc, f"predicate {decl.name}", decl.params)
 
 
 def _action(decl: ir.Action) -> str:
     statements: _Statements = []
     if decl.requires:
-        statements.append(("requires", _atoms(decl.requires)))
+        statements.append(("requires", _List(_atoms(decl.requires))))
     if decl.effect:
-        statements.append(("effect", _atoms(decl.effect)))
+        statements.append(("effect", _List(_atoms(decl.effect))))
     if decl.skill:
-        statements.append(("skill", _call(decl.skill)))
-    return _body(f"action {decl.name}{_params(decl.params)}", decl.doc, statements)
+        statements.append(("skill", _call_list(decl.skill)))
+    return _body(f"action {decl.name}", decl.doc, statements, decl.params)
 
 
 def _task(decl: ir.Task) -> str:
     statements: _Statements = []
     if decl.subtasks:
-        statements.append(("subtasks", ", ".join(map(_subtask, decl.subtasks))))
-    statements += [("sequence", format_pattern(pattern)) for pattern in decl.sequences]
+        statements.append(("subtasks", _subtasks(decl.subtasks)))
+    statements += [("sequence", _sequence(pattern)) for pattern in decl.sequences]
     statements += _optional("until", decl.until)
     statements += [("rule", _text(rule, INDENT)) for rule in decl.rules]
     statements += [("clarify", f"{c.param} {_text(c.text, INDENT)}") for c in decl.clarify]
-    return _body(f"task {decl.name}{_params(decl.params)}", decl.doc, statements)
+    return _body(f"task {decl.name}", decl.doc, statements, decl.params)
 
 
 def _settings(decl: ir.Manager | ir.Planner) -> _Statements:
@@ -277,27 +361,27 @@ def _manager(decl: ir.Manager) -> str:
 
 
 def _planner(decl: ir.Planner) -> str:
-    statements = [("tasks", _names(decl.tasks))] if decl.tasks else []
+    statements: _Statements = [("tasks", _name_list(decl.tasks))] if decl.tasks else []
     return _body(f"planner {decl.name}", decl.doc, statements + _settings(decl))
 
 
 def _robot(decl: ir.Robot) -> str:
-    statements = [("can", _names(decl.can))] if decl.can else []
+    statements: _Statements = [("can", _name_list(decl.can))] if decl.can else []
     statements += [("limit", f"{name} {_literal(value)}") for name, value in decl.limits.items()]
     return _body(f"robot {decl.name}", decl.doc, statements)
 
 
 def _problem(decl: ir.Problem) -> str:
-    statements = _optional("describe", decl.description or None)
+    statements: _Statements = _optional("describe", decl.description or None)
     if decl.objects:
-        lines = "".join(f"{INDENT * 2}{_object(o)}\n" for o in decl.objects)
+        lines = "".join(f"{_object(o, INDENT * 2)}\n" for o in decl.objects)
         statements.append(("objects", f"{{\n{lines}{INDENT}}}"))
     if decl.init:
-        statements.append(("init", _braced([_atoms(decl.init)])))
+        statements.append(("init", _braced(_atoms(decl.init))))
     if decl.goal:
-        statements.append(("goal", _braced([_atoms(decl.goal)])))
+        statements.append(("goal", _braced(_atoms(decl.goal))))
     if decl.start:
-        statements.append(("task", _call(decl.start)))
+        statements.append(("task", _call_list(decl.start)))
     return _body(f"problem {decl.name}", decl.doc, statements)
 
 
@@ -306,7 +390,7 @@ def _example(decl: ir.Example) -> str:
     if decl.input:
         statements.append(("input", _braced(_assignments(decl.input))))
     if decl.output:
-        statements.append(("output", _braced([_call(call) for call in decl.output], " ")))
+        statements.append(("output", _braced([_call(call) for call in decl.output], "")))
     return _body(f"example {decl.name} for {decl.task.name}", decl.doc, statements)
 
 

@@ -8,11 +8,12 @@ restarts at the next top-level declaration so that one mistake does not hide the
 from __future__ import annotations
 
 import gc
+import itertools
 import re
 import textwrap
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
-import threading
 from dataclasses import dataclass, field
 from importlib import resources
 
@@ -82,12 +83,32 @@ class _Statement:
     span_items: tuple
 
 
+_LIST_ITEM = re.compile(r"\s*(?:[-*•]|\d+[.)])\s")
+
+
+def fold(text: str) -> str:
+    """Join wrapped lines as Markdown does: a blank line ends a paragraph, and a line that
+    starts a list item (`- `, `* `, `1. `, `2) `) or is indented starts a new line."""
+    out: list[str] = []
+    for line in text.split("\n"):
+        if out and line.strip() and out[-1].strip() and not line[:1].isspace() and not _LIST_ITEM.match(line):
+            out[-1] = f"{out[-1].rstrip()} {line.strip()}"
+        else:
+            out.append(line.rstrip())
+    return "\n".join(out)
+
+
+def string_value(literal: str) -> str:
+    """The text a string literal (one-line or triple-quoted) stands for."""
+    return _unquote(Token("STRING", literal), [], ir.Span("<string>", 1, 1, 1, 1))
+
+
 def _unquote(token: Token, diagnostics: list[Diagnostic], span: ir.Span) -> str:
     text = str(token)
     if text.startswith('"""'):
         body = text[3:-3]
         first, _, rest = body.partition("\n")
-        body = (first.strip() + "\n" + textwrap.dedent(rest)).strip() if rest else first.strip()
+        body = fold((first.strip() + "\n" + textwrap.dedent(rest)).strip() if rest else first.strip())
     else:
         body = text[1:-1]
     if "\\" not in body:
@@ -181,7 +202,7 @@ class _Builder(Transformer):
 
     def docs(self, *tokens: Token) -> str:
         lines = [t[3:][1:] if t[3:].startswith(" ") else t[3:] for t in tokens]
-        return "\n".join(lines).strip()
+        return fold("\n".join(lines).strip())
 
     def name_ref(self, token: Token) -> ir.NameRef:
         return ir.NameRef(name=str(token), span=self._span(token))
@@ -611,7 +632,7 @@ def _recover(text: str, path: str, first: Diagnostic) -> ParseResult:
     diagnostics: list[Diagnostic] = []
     broken: set[str] = set()
     line = 1
-    for begin, end in zip(starts, starts[1:]):
+    for begin, end in itertools.pairwise(starts):
         chunk = text[begin:end]
         _builder.diagnostics = []
         shifted = "\n" * (line - 1) + chunk
@@ -663,13 +684,22 @@ def _syntax_diagnostic(error: UnexpectedInput, text: str, path: str) -> Diagnost
         last = text.rstrip().rsplit("\n", 1)[-1]
         line, column = len(text.rstrip().split("\n")), len(last) + 1
     span = ir.Span(path, line, column, line, column + 1)
-    expected = _describe_expected(set(getattr(error, "expected", None) or getattr(error, "allowed", None) or ()), _lark())
+    expected = _describe_expected(
+        set(getattr(error, "expected", None) or getattr(error, "allowed", None) or ()), _lark()
+    )
     if isinstance(error, UnexpectedCharacters):
         char = text[error.pos_in_stream] if 0 <= error.pos_in_stream < len(text) else "?"
         if char == '"':
-            return Diagnostic("TN103", "this string has no closing quote", span, help='end it with `"` on the same line, or use `"""` for text over several lines')
+            return Diagnostic(
+                "TN103",
+                "this string has no closing quote",
+                span,
+                help='end it with `"` on the same line, or use `"""` for text over several lines',
+            )
         shown = repr(char) if not char.isprintable() or char.isspace() else f"`{char}`"
-        return Diagnostic("TN102", f"unexpected character {shown}", span, help=f"expected {expected}" if expected else None)
+        return Diagnostic(
+            "TN102", f"unexpected character {shown}", span, help=f"expected {expected}" if expected else None
+        )
     if isinstance(error, UnexpectedToken) and error.token.type != "$END":
         found = f"`{error.token}`"
         return Diagnostic("TN101", f"unexpected {found}", span, help=f"expected {expected}" if expected else None)
@@ -678,4 +708,6 @@ def _syntax_diagnostic(error: UnexpectedInput, text: str, path: str) -> Diagnost
 
 def _nesting_diagnostic(text: str, path: str) -> Diagnostic:
     span = ir.Span(path, 1, 1, 1, 2)
-    return Diagnostic("TN101", f"nesting too deep to parse (over {_MAX_NESTING} levels)", span, help="flatten the pattern")
+    return Diagnostic(
+        "TN101", f"nesting too deep to parse (over {_MAX_NESTING} levels)", span, help="flatten the pattern"
+    )

@@ -1,0 +1,174 @@
+"""The schema backend: JSON Schema (draft 2020-12) of each task word's reply."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from jsonschema import Draft202012Validator
+
+from thinknet_dsl.backends.schema import UnknownName, emit_schemas, reply_schema
+from thinknet_dsl.model import calls, ir
+from thinknet_dsl.model.resolve import load
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+SHOP = """
+domain shop "A workbench."
+type part
+type screw : part
+type tool
+
+action Pick(p: part "the part to pick") {}
+action Drive(s: screw "the screw", turns: int = 3 "turns", speed: float "rpm", tight: bool, notes: list[text]) {}
+action Wait {}
+
+/// Put the parts together.
+task Assemble(guide: text "what to build") {
+  subtasks Pick, Drive "drive one screw", Wait
+  sequence Pick Drive{1,3}
+  sequence Wait
+}
+
+task Forever {
+  subtasks Pick, Wait
+  sequence Pick+ Wait?
+}
+
+problem bench {
+  objects { shade: part aka "lamp shade"; s: screw[2]; hammer: tool; }
+}
+"""
+
+PICK = {"action": "Pick", "parameters": {"p": "shade"}}
+DRIVE = {"action": "Drive", "parameters": {"s": "s_1", "speed": 1.5, "tight": True, "notes": ["snug"]}}
+
+
+@pytest.fixture
+def shop(tmp_path: Path) -> ir.KnowledgeBase:
+    path = tmp_path / "shop.tnet"
+    path.write_text(SHOP, encoding="utf-8")
+    resolution = load(path)
+    assert not resolution.diagnostics, resolution.diagnostics
+    return resolution.kb
+
+
+def validator(kb: ir.KnowledgeBase, task: str, problem: str | None = None) -> Draft202012Validator:
+    schema = reply_schema(kb, task, problem)
+    Draft202012Validator.check_schema(schema)
+    return Draft202012Validator(schema)
+
+
+def reply(*steps: dict) -> dict:
+    return {"subtask_sequence": list(steps)}
+
+
+def with_params(step: dict, **changes) -> dict:
+    params = {k: v for k, v in {**step["parameters"], **changes}.items() if v is not ...}
+    return {"action": step["action"], "parameters": params}
+
+
+def test_header_names_the_task(shop):
+    schema = reply_schema(shop, "Assemble")
+    assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+    assert "Assemble" in schema["$id"] and "Assemble" in schema["title"]
+    assert schema["required"] == ["subtask_sequence"] and schema["additionalProperties"] is False
+    assert reply_schema(shop, "Assemble", "bench")["$id"] != schema["$id"]
+
+
+def test_step_shape_follows_the_subtasks(shop):
+    sequence = reply_schema(shop, "Assemble")["properties"]["subtask_sequence"]
+    steps = sequence["items"]["anyOf"]
+    assert [s["properties"]["action"] for s in steps] == [{"const": "Pick"}, {"const": "Drive"}, {"const": "Wait"}]
+    drive = steps[1]["properties"]["parameters"]
+    assert drive["required"] == ["s", "speed", "tight", "notes"]
+    assert drive["properties"]["turns"] == {"type": "integer", "description": "turns", "default": 3}
+    assert drive["properties"]["notes"] == {"type": "array", "items": {"type": "string"}}
+    assert drive["properties"]["s"] == {"type": "string", "description": "the screw"}
+    assert steps[1]["description"] == "drive one screw"
+    assert (sequence["minItems"], sequence["maxItems"]) == (1, 4)
+
+
+GOOD = [
+    reply(PICK, DRIVE),
+    reply(PICK, DRIVE, with_params(DRIVE, turns=5), DRIVE),
+    reply({"action": "Wait", "parameters": {}}),
+    reply(PICK, with_params(DRIVE, speed=2)),  # an integer is a number
+]
+
+BAD = {
+    "unknown action": reply(PICK, {"action": "Hammer", "parameters": {}}),
+    "wrong int": reply(PICK, with_params(DRIVE, turns="three")),
+    "float for int": reply(PICK, with_params(DRIVE, turns=2.5)),
+    "wrong bool": reply(PICK, with_params(DRIVE, tight="yes")),
+    "wrong list item": reply(PICK, with_params(DRIVE, notes=["a", 1])),
+    "missing param": reply(PICK, with_params(DRIVE, speed=...)),
+    "extra param": reply(PICK, with_params(DRIVE, colour="red")),
+    "missing parameters": reply({"action": "Wait"}),
+    "extra step key": reply({"action": "Wait", "parameters": {}, "why": "x"}),
+    "too many steps": reply(PICK, DRIVE, DRIVE, DRIVE, DRIVE),
+    "too few steps": reply(),
+    "extra top-level key": {"subtask_sequence": [PICK, DRIVE], "note": "hi"},
+    "no sequence": {},
+}
+
+
+@pytest.mark.parametrize("good", GOOD)
+def test_good_replies_validate(shop, good):
+    assert list(validator(shop, "Assemble").iter_errors(good)) == []
+
+
+@pytest.mark.parametrize("name", BAD)
+def test_bad_replies_are_rejected(shop, name):
+    assert not validator(shop, "Assemble").is_valid(BAD[name])
+
+
+def test_unbounded_sequence_has_no_max_items(shop):
+    sequence = reply_schema(shop, "Forever")["properties"]["subtask_sequence"]
+    assert sequence["minItems"] == 1 and "maxItems" not in sequence
+    assert validator(shop, "Forever").is_valid(reply(*[PICK] * 50))
+
+
+def test_problem_restricts_objects_to_its_names_aliases_and_subtypes(shop):
+    check = validator(shop, "Assemble", "bench")
+    for name in ("shade", "lamp shade", "s_1", "s_2"):
+        assert check.is_valid(reply(with_params(PICK, p=name), DRIVE)), name
+    for name in ("hammer", "ghost", "s", "s_3"):
+        assert not check.is_valid(reply(with_params(PICK, p=name), DRIVE)), name
+    assert not check.is_valid(reply(PICK, with_params(DRIVE, s="shade")))
+    assert check.is_valid(reply(PICK, with_params(DRIVE, s="s_2")))
+    assert validator(shop, "Assemble").is_valid(reply(with_params(PICK, p="ghost"), DRIVE))
+
+
+def test_unknown_names_suggest_the_closest(shop):
+    with pytest.raises(UnknownName, match="did you mean `Assemble`"):
+        reply_schema(shop, "Asemble")
+    with pytest.raises(KeyError, match="did you mean `bench`"):
+        reply_schema(shop, "Assemble", "bnch")
+    with pytest.raises(UnknownName, match="`Pick` is an action, not a task"):
+        reply_schema(shop, "Pick")
+
+
+def test_emit_schemas_writes_one_file_per_task(shop, tmp_path):
+    out = tmp_path / "out"
+    paths = emit_schemas(shop, out, problem="bench")
+    assert sorted(p.name for p in paths) == ["Assemble.schema.json", "Forever.schema.json"]
+    written = json.loads((out / "Assemble.schema.json").read_text(encoding="utf-8"))
+    assert written == reply_schema(shop, "Assemble", "bench")
+
+
+def test_every_example_in_examples_validates_against_its_schema():
+    files = sorted(EXAMPLES.glob("*.tnet"))
+    if not files:
+        pytest.skip("no examples/*.tnet yet")
+    checked = 0
+    for path in files:
+        kb = load(path).kb
+        for example in kb.examples:
+            steps = [calls.step_of(c.name, kb.word(c.name).params, c.args) for c in example.output]
+            errors = list(validator(kb, example.task.name).iter_errors(reply(*steps)))
+            assert not errors, (path.name, example.name, [e.message for e in errors])
+            checked += 1
+    if not checked:
+        pytest.skip("the examples declare no `example`")

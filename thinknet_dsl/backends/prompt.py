@@ -1,0 +1,401 @@
+"""Think_Net prompts: the paper's input JSON for each task word, and the prompt text around it.
+
+The input JSON has exactly the paper's keys, in its order (`PromptEmitter.input`). The prompt
+is rendered from jinja2 templates shipped in `thinknet_dsl/templates/` (read through
+`importlib.resources`), which a user directory may override file by file. Templates run
+sandboxed with `StrictUndefined`; every template problem becomes a `TemplateProblem` naming the
+template file and line. A prompt holds only the task's neighbourhood: the task, its subtasks,
+their parameters and its examples."""
+
+from __future__ import annotations
+
+import json
+import traceback
+from collections.abc import Callable
+from functools import cached_property
+from importlib import resources
+from importlib.resources.abc import Traversable
+from pathlib import Path
+from typing import Any
+
+import jinja2
+from jinja2.sandbox import SandboxedEnvironment
+
+from thinknet_dsl.backends.errors import BackendError
+from thinknet_dsl.backends.schema import (
+    UnknownName,
+    find_problem,
+    find_task,
+    subtask_description,
+    subtask_params,
+)
+from thinknet_dsl.diagnostics import did_you_mean
+from thinknet_dsl.model import calls, ir, patterns
+
+TASK_TEMPLATE = "task.j2"
+MANAGER_TEMPLATE = "manager.j2"
+
+#: The variables every template is rendered with (see `PromptEmitter.context`).
+TEMPLATE_VARIABLES = frozenset(
+    {
+        "domain",
+        "task",
+        "introduction",
+        "input_json",
+        "output_example",
+        "steps",
+        "rules",
+        "until",
+        "recursive",
+        "clarify",
+        "examples",
+        "problem",
+    }
+)
+
+_WIDTH = 100
+
+
+class TemplateProblem(BackendError):
+    """A prompt template that is missing, malformed or fails to render; `str()` is the message."""
+
+    def __init__(self, message: str, template: str | None = None, line: int | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.template = template
+        self.line = line
+
+    def __str__(self) -> str:
+        return self.message
+
+
+class PackageTemplates(jinja2.BaseLoader):
+    """The templates shipped in the package, found through `importlib.resources`."""
+
+    def __init__(self, root: Traversable | None = None) -> None:
+        self.root = root or resources.files("thinknet_dsl") / "templates"
+
+    def get_source(self, environment: jinja2.Environment, template: str) -> tuple[str, str, Callable[[], bool]]:
+        path = self.root.joinpath(*template.split("/"))
+        if not path.is_file():
+            raise jinja2.TemplateNotFound(template)
+        return path.read_text(encoding="utf-8"), str(path), lambda: True
+
+    def list_templates(self) -> list[str]:
+        return sorted(entry.name for entry in self.root.iterdir() if entry.name.endswith(".j2"))
+
+
+def shipped_templates() -> list[str]:
+    """Names of the templates in the package."""
+    return PackageTemplates().list_templates()
+
+
+def template_variables() -> frozenset[str]:
+    """The names every template is given."""
+    return TEMPLATE_VARIABLES
+
+
+def environment(templates: Path | None = None) -> SandboxedEnvironment:
+    """A sandboxed, strict environment: the user's `templates` directory first, then the package's."""
+    loaders: list[jinja2.BaseLoader] = [PackageTemplates()]
+    if templates is not None:
+        loaders.insert(0, jinja2.FileSystemLoader(str(templates)))
+    return SandboxedEnvironment(
+        loader=jinja2.ChoiceLoader(loaders),
+        undefined=jinja2.StrictUndefined,
+        autoescape=False,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+
+
+def _template_frame(error: BaseException) -> tuple[str | None, int | None]:
+    """The innermost template file and line in a rendering error's traceback."""
+    frames = [
+        frame
+        for frame in traceback.extract_tb(error.__traceback__)
+        if frame.name in ("top-level template code", "template") or frame.name.startswith("block ")
+    ]
+    return (frames[-1].filename, frames[-1].lineno) if frames else (None, None)
+
+
+def _template_problem(error: Exception, name: str) -> TemplateProblem:
+    """A `TemplateProblem` for a jinja error met while loading or rendering template `name`."""
+    if isinstance(error, jinja2.TemplateSyntaxError):
+        file, line = error.filename or error.name or name, error.lineno
+        return TemplateProblem(f"{file}:{line}: template syntax error: {error.message}", file, line)
+    file, line = _template_frame(error)
+    if isinstance(error, jinja2.TemplateNotFound):
+        text = f"template `{error.name}` not found"
+    elif isinstance(error, jinja2.UndefinedError):
+        text = f"{error.message}; templates receive {', '.join(sorted(TEMPLATE_VARIABLES))}"
+    else:
+        text = f"{type(error).__name__}: {error}"
+    if file is None:
+        return TemplateProblem(f"{name}: {text}", name)
+    return TemplateProblem(f"{file}:{line}: {text}", file, line)
+
+
+def pretty_json(value: Any, indent: int = 0, column: int | None = None) -> str:
+    """JSON that keeps a value on one line when it fits 100 columns (with a trailing comma), else lays it out.
+
+    `indent` is the indentation of the value's lines, `column` where its first line starts.
+    """
+    flat = json.dumps(value, ensure_ascii=False)
+    if (indent if column is None else column) + len(flat) < _WIDTH or not isinstance(value, dict | list) or not value:
+        return flat
+    inner = indent + 2
+    if isinstance(value, dict):
+        keys = [json.dumps(k, ensure_ascii=False) + ": " for k in value]
+        lines = [k + pretty_json(v, inner, inner + len(k)) for k, v in zip(keys, value.values(), strict=True)]
+        brackets = "{}"
+    elif any(isinstance(v, dict | list) for v in value):
+        lines = [pretty_json(v, inner) for v in value]
+        brackets = "[]"
+    else:  # scalars: as many to a line as fit
+        lines = [""]
+        for item in (json.dumps(v, ensure_ascii=False) for v in value):
+            if lines[-1] and inner + len(lines[-1]) + len(item) + 3 > _WIDTH:
+                lines.append("")
+            lines[-1] += (", " if lines[-1] else "") + item
+        brackets = "[]"
+    body = ",\n".join(" " * inner + line for line in lines)
+    return f"{brackets[0]}\n{body}\n{' ' * indent}{brackets[1]}"
+
+
+def placeholder(param: ir.Param) -> str:
+    """A task parameter's value at compile time: `<type> description`, noting a default."""
+    text = f"<{param.type}> {param.description}".strip()
+    return text if param.default is None else f"{text} (default: {json.dumps(param.default, ensure_ascii=False)})"
+
+
+def _sample(type_ref: ir.TypeRef) -> Any:
+    """A placeholder value of a type for the output example: `"<part>"`, or `["<text>"]` for `list[text]`."""
+    if type_ref.name == "list":
+        return [_sample(type_ref.item)] if type_ref.item else []
+    return f"<{type_ref}>"
+
+
+def _param_entry(param: ir.Param) -> dict:
+    entry: dict[str, Any] = {"type": str(param.type), "description": param.description}
+    if param.default is not None:
+        entry["default"] = param.default
+    return entry
+
+
+def _sequence(steps: list[dict]) -> str:
+    return pretty_json({"subtask_sequence": steps})
+
+
+class PromptEmitter:
+    """Think_Net inputs and prompts of one knowledge base, optionally for one problem."""
+
+    def __init__(self, kb: ir.KnowledgeBase, problem: str | None = None, templates: Path | None = None) -> None:
+        self.kb = kb
+        self.problem = find_problem(kb, problem)
+        self.templates = templates
+        self._examples: dict[str, list[ir.Example]] = {}
+        for example in kb.examples:
+            self._examples.setdefault(example.task.name, []).append(example)
+        self._chosen = self._template_choices()
+        self._loaded: dict[str, jinja2.Template] = {}
+        self._problem_context = self._problem_view()
+
+    # ------------------------------------------------------------------ templates
+
+    @cached_property
+    def env(self) -> SandboxedEnvironment:
+        return environment(self.templates)
+
+    def _template_choices(self) -> dict[str, tuple[str, ir.Node | None]]:
+        """Template name per task word, with the declaration that set it (None for a default)."""
+        chosen: dict[str, tuple[str, ir.Node | None]] = dict.fromkeys(self.kb.manager_tasks, (MANAGER_TEMPLATE, None))
+        setters: list[ir.Planner | ir.Manager] = [*self.kb.planners.values(), *self.kb.managers]
+        for setter in setters:
+            if setter.template:
+                chosen.update(dict.fromkeys((ref.name for ref in setter.tasks), (setter.template, setter)))
+        return chosen
+
+    def template_name(self, task: str) -> str:
+        return self._chosen.get(task, (TASK_TEMPLATE, None))[0]
+
+    def _template(self, task: str) -> jinja2.Template:
+        name, setter = self._chosen.get(task, (TASK_TEMPLATE, None))
+        if name not in self._loaded:
+            try:
+                self._loaded[name] = self.env.get_template(name)
+            except jinja2.TemplateNotFound as error:
+                raise self._not_found(name, setter) from error
+            except jinja2.TemplateError as error:
+                raise _template_problem(error, name) from None
+        return self._loaded[name]
+
+    def _not_found(self, name: str, setter: ir.Node | None) -> TemplateProblem:
+        where = [str(self.templates)] if self.templates is not None else []
+        where.append(str(PackageTemplates().root))
+        by = ""
+        if isinstance(setter, ir.Planner):
+            by = f" (set by planner `{setter.name}` at {setter.span})"
+        elif isinstance(setter, ir.Manager):
+            by = f" (set by the manager at {setter.span})"
+        hint = did_you_mean(name, self.env.list_templates())
+        text = f"template `{name}`{by} not found in {' or '.join(where)}" + (f"; {hint}" if hint else "")
+        return TemplateProblem(text, name)
+
+    # ------------------------------------------------------------------ the input JSON
+
+    def input(self, task: str, values: dict | None = None) -> dict:
+        """The paper's input JSON for `task`; `values` are the node's parameter values."""
+        decl = find_task(self.kb, task)
+        names = [s.name for s in decl.subtasks]
+        sequences: dict[tuple[str, ...], None] = {}
+        for pattern in decl.sequences:
+            try:
+                found = patterns.examples(pattern)
+            except patterns.PatternTooLarge as error:
+                raise BackendError(f"{pattern.span}: a sequence of task `{task}` is too large: {error}") from None
+            sequences.update(dict.fromkeys(tuple(e) for e in found))
+        return {
+            "task": task,
+            "introduction": decl.doc,
+            "task_parameters": self._task_parameters(decl, values),
+            "possible_subtasks": names,
+            "subtask_descriptions": {s.name: subtask_description(self.kb, s) for s in decl.subtasks},
+            "subtask_parameters": {n: {p.name: _param_entry(p) for p in subtask_params(self.kb, n)} for n in names},
+            "possible_subtask_sequences": [list(s) for s in sequences],
+        }
+
+    def _task_parameters(self, decl: ir.Task, values: dict | None) -> dict:
+        if values is None:
+            return {p.name: placeholder(p) for p in decl.params}
+        known = {p.name: p for p in decl.params}
+        for name in values:
+            if name not in known:
+                hint = did_you_mean(name, known)
+                raise UnknownName(f"task `{decl.name}` has no parameter `{name}`" + (f"; {hint}" if hint else ""))
+        return {
+            p.name: values[p.name] if p.name in values else p.default if p.default is not None else placeholder(p)
+            for p in decl.params
+        }
+
+    # ------------------------------------------------------------------ the prompt
+
+    def _problem_view(self) -> dict | None:
+        if self.problem is None:
+            return None
+        objects = [
+            {"name": name, "type": decl.type.name, "description": decl.description, "aliases": list(decl.aliases)}
+            for name, decl in self.problem.instances().items()
+        ]
+        return {"name": self.problem.name, "description": self.problem.description, "objects": objects}
+
+    def _output_example(self, data: dict) -> str:
+        first = next((s for s in data["possible_subtask_sequences"] if s), [])
+        steps = []
+        for name in first:
+            params = {
+                p.name: _sample(p.type) if p.default is None else p.default for p in subtask_params(self.kb, name)
+            }
+            steps.append({"action": name, "parameters": params})
+        return _sequence(steps)
+
+    def _example_view(self, example: ir.Example) -> dict:
+        steps = [calls.step_of(c.name, subtask_params(self.kb, c.name), c.args) for c in example.output]
+        return {
+            "name": example.name,
+            "doc": example.doc,
+            "input_json": pretty_json({"task": example.task.name, "task_parameters": dict(example.input)}),
+            "output_json": _sequence(steps),
+        }
+
+    def context(self, task: str, data: dict) -> dict:
+        """The template variables (`TEMPLATE_VARIABLES`) for `task` with input JSON `data`."""
+        decl = find_task(self.kb, task)
+        low, high = patterns.length_bounds(decl.sequences)
+        return {
+            "domain": {"name": self.kb.domain.name, "description": self.kb.domain.description},
+            "task": task,
+            "introduction": decl.doc,
+            "input_json": pretty_json(data),
+            "output_example": self._output_example(data),
+            "steps": {"min": low, "max": high},
+            "rules": list(decl.rules),
+            "until": decl.until,
+            "recursive": task in data["possible_subtasks"],
+            "clarify": [{"param": c.param, "text": c.text} for c in decl.clarify],
+            "examples": [self._example_view(e) for e in self._examples.get(task, ())],
+            "problem": self._problem_context,
+        }
+
+    def prompt(self, task: str, values: dict | None = None, data: dict | None = None) -> str:
+        """The full prompt text for `task` (`data`: its input JSON, when already built)."""
+        data = data if data is not None else self.input(task, values)
+        template, context = self._template(task), self.context(task, data)
+        try:
+            return template.render(context)
+        except Exception as error:  # a user template may fail in any way; report where
+            raise _template_problem(error, template.name or self.template_name(task)) from None
+
+    # ------------------------------------------------------------------ files
+
+    def emit_input(self, out: Path, task: str, data: dict) -> Path:
+        path = out / f"{task}.json"
+        path.write_text(json.dumps(data, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+        return path
+
+    def emit_prompt(self, out: Path, task: str, data: dict) -> Path:
+        path = out / f"{task}.prompt.txt"
+        path.write_text(self.prompt(task, data=data), encoding="utf-8")
+        return path
+
+    def emit_index(self, out: Path, entries: list[dict]) -> Path:
+        path = out / "index.json"
+        problem = self.problem.name if self.problem else None
+        index = {"domain": self.kb.domain.name, "problem": problem, "tasks": entries}
+        path.write_text(json.dumps(index, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+        return path
+
+    def emit(self, out: Path) -> list[Path]:
+        """Write the input JSON and prompt of every task word, and `index.json`; return the paths."""
+        out.mkdir(parents=True, exist_ok=True)
+        paths: list[Path] = []
+        entries: list[dict] = []
+        for task in self.kb.tasks:
+            data = self.input(task)
+            written = [self.emit_input(out, task, data), self.emit_prompt(out, task, data)]
+            paths += written
+            entries.append(
+                {
+                    "task": task,
+                    "template": self.template_name(task),
+                    "input": written[0].name,
+                    "prompt": written[1].name,
+                }
+            )
+        paths.append(self.emit_index(out, entries))
+        return paths
+
+
+def thinknet_input(kb: ir.KnowledgeBase, task: str, values: dict | None = None) -> dict:
+    """The paper's input JSON for `task` (placeholders for its parameters unless `values`)."""
+    return PromptEmitter(kb).input(task, values)
+
+
+def render_prompt(
+    kb: ir.KnowledgeBase,
+    task: str,
+    *,
+    values: dict | None = None,
+    problem: str | None = None,
+    templates: Path | None = None,
+) -> str:
+    """The full prompt for `task`, from the package's templates or the user's `templates` directory."""
+    return PromptEmitter(kb, problem, templates).prompt(task, values)
+
+
+def emit_prompts(
+    kb: ir.KnowledgeBase, out: Path, *, problem: str | None = None, templates: Path | None = None
+) -> list[Path]:
+    """Write `<Task>.json`, `<Task>.prompt.txt` per task word and `index.json` into `out`."""
+    return PromptEmitter(kb, problem, templates).emit(out)

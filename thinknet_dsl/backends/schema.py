@@ -1,0 +1,161 @@
+"""JSON Schema (draft 2020-12) of the reply a task word's planner must give.
+
+The reply is the Think_Net output format `{"subtask_sequence": [{"action", "parameters"}]}`.
+Each step is `anyOf` one object schema per possible subtask (OpenAI strict structured outputs
+accept `anyOf`, not `oneOf`); the sequence length comes from the task's patterns. With a
+problem, object-typed parameters accept only the names and aliases of its objects.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from thinknet_dsl.backends.errors import BackendError
+from thinknet_dsl.diagnostics import did_you_mean
+from thinknet_dsl.model import ir, patterns
+
+DRAFT = "https://json-schema.org/draft/2020-12/schema"
+
+_JSON_TYPES = {"text": "string", "int": "integer", "float": "number", "bool": "boolean"}
+
+
+class UnknownName(BackendError, KeyError):
+    """A task or problem name that the knowledge base does not declare."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message)
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def _lookup(what: str, name: str, table: dict):
+    if name in table:
+        return table[name]
+    hint = did_you_mean(name, table)
+    raise UnknownName(f"unknown {what} `{name}`" + (f"; {hint}" if hint else ""))
+
+
+def find_task(kb: ir.KnowledgeBase, name: str) -> ir.Task:
+    """The non-terminal task word `name`, or `UnknownName` with a suggestion."""
+    if name in kb.actions:
+        raise UnknownName(f"`{name}` is an action, not a task: only tasks are expanded by a planner")
+    return _lookup("task", name, kb.tasks)
+
+
+def find_problem(kb: ir.KnowledgeBase, name: str | None) -> ir.Problem | None:
+    """The problem `name` (None for None), or `UnknownName` with a suggestion."""
+    return None if name is None else _lookup("problem", name, kb.problems)
+
+
+def subtask_description(kb: ir.KnowledgeBase, subtask: ir.Subtask) -> str:
+    """The per-parent override of a subtask's description, else the subtask's own doc."""
+    if subtask.description is not None:
+        return subtask.description
+    word = kb.word(subtask.name)
+    return word.doc if word else ""
+
+
+def subtask_params(kb: ir.KnowledgeBase, name: str) -> tuple[ir.Param, ...]:
+    word = kb.word(name)
+    return word.params if word else ()
+
+
+class ReplySchemas:
+    """Reply schemas of one knowledge base, optionally for one problem's objects."""
+
+    def __init__(self, kb: ir.KnowledgeBase, problem: str | None = None) -> None:
+        self.kb = kb
+        self.problem = find_problem(kb, problem)
+        self._choices: dict[str, list[str]] = {}
+
+    def choices(self, type_name: str) -> list[str]:
+        """Names and aliases of the problem's objects of type `type_name` or a subtype."""
+        if type_name not in self._choices:
+            found: dict[str, None] = {}
+            for name, decl in self.problem.instances().items():
+                if self.kb.is_subtype(decl.type.name, type_name):
+                    found[name] = None
+                    found.update(dict.fromkeys(decl.aliases))
+            self._choices[type_name] = list(found)
+        return self._choices[type_name]
+
+    def value_schema(self, type_ref: ir.TypeRef) -> dict:
+        if type_ref.name == "list":
+            return {"type": "array", "items": self.value_schema(type_ref.item)} if type_ref.item else {"type": "array"}
+        if type_ref.name in _JSON_TYPES:
+            return {"type": _JSON_TYPES[type_ref.name]}
+        if self.problem is None:
+            return {"type": "string"}
+        return {"type": "string", "enum": self.choices(type_ref.name)}
+
+    def param_schema(self, param: ir.Param) -> dict:
+        schema = self.value_schema(param.type)
+        if param.description:
+            schema["description"] = param.description
+        if param.default is not None:
+            schema["default"] = param.default
+        return schema
+
+    def step_schema(self, subtask: ir.Subtask) -> dict:
+        params = subtask_params(self.kb, subtask.name)
+        step = {
+            "type": "object",
+            "properties": {
+                "action": {"const": subtask.name},
+                "parameters": {
+                    "type": "object",
+                    "properties": {p.name: self.param_schema(p) for p in params},
+                    "required": [p.name for p in params if p.default is None],
+                    "additionalProperties": False,
+                },
+            },
+            "required": ["action", "parameters"],
+            "additionalProperties": False,
+        }
+        description = subtask_description(self.kb, subtask)
+        return {"description": description, **step} if description else step
+
+    def schema(self, task: str) -> dict:
+        """The schema of a reply expanding `task`."""
+        decl = find_task(self.kb, task)
+        low, high = patterns.length_bounds(decl.sequences)
+        sequence: dict = {"type": "array", "minItems": low}
+        if high is not None:
+            sequence["maxItems"] = high
+        steps = [self.step_schema(s) for s in decl.subtasks]
+        sequence["items"] = {"anyOf": steps} if steps else False
+        where = f":problem:{self.problem.name}" if self.problem else ""
+        schema = {
+            "$schema": DRAFT,
+            "$id": f"urn:tnet:{self.kb.domain.name}:reply:{task}{where}",
+            "title": f"Reply expanding task {task}" + (f" in problem {self.problem.name}" if self.problem else ""),
+        }
+        if decl.doc:
+            schema["description"] = decl.doc
+        return {
+            **schema,
+            "type": "object",
+            "properties": {"subtask_sequence": sequence},
+            "required": ["subtask_sequence"],
+            "additionalProperties": False,
+        }
+
+    def emit_schema(self, out: Path, task: str) -> Path:
+        path = out / f"{task}.schema.json"
+        path.write_text(json.dumps(self.schema(task), indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+        return path
+
+
+def reply_schema(kb: ir.KnowledgeBase, task: str, problem: str | None = None) -> dict:
+    """The JSON Schema of a reply expanding `task` (object parameters limited to `problem`'s objects)."""
+    return ReplySchemas(kb, problem).schema(task)
+
+
+def emit_schemas(kb: ir.KnowledgeBase, out: Path, problem: str | None = None) -> list[Path]:
+    """Write `out/<Task>.schema.json` for every task word; return the paths written."""
+    schemas = ReplySchemas(kb, problem)
+    out.mkdir(parents=True, exist_ok=True)
+    return [schemas.emit_schema(out, task) for task in kb.tasks]

@@ -1,0 +1,30 @@
+"""`tnetc check`: every rule over a resolved knowledge base, collected and sorted.
+
+Rules live in `names` (TN2xx: names, arity, types), `tasks` (TN3xx: task structure and
+entities) and `problems` (TN4xx, TN5xx: problems, examples, tests); each is one function
+registered with `@rule(CODE)`, whose docstring documents the code (`RULE_DOCS`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from thinknet_dsl.check import names, problems, tasks  # noqa: F401  (registers the rules)
+from thinknet_dsl.check.context import RULE_DOCS, RULES, Context
+from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.model import ir
+from thinknet_dsl.syntax.parse import _no_gc
+
+__all__ = ["RULE_DOCS", "check"]
+
+
+def check(kb: ir.KnowledgeBase, broken_names: Iterable[str] = frozenset()) -> list[Diagnostic]:
+    """Every rule's findings for `kb`; names in `broken_names` failed to parse and count as declared.
+
+    The cycle collector is paused as while parsing: checking makes no cycles, and collections
+    over a large knowledge base would otherwise cost more than the checks themselves.
+    """
+    context = Context(kb, broken_names)
+    with _no_gc():
+        found = [diagnostic for _, run in RULES for diagnostic in run(context)]
+    return sorted(found, key=Diagnostic.sort_key)
