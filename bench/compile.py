@@ -1,11 +1,13 @@
 """Compile speed: parse, resolve, check and emit on synthetic knowledge bases.
 
 Run: `python bench/compile.py [--sizes 1000 10000] [--json out.json]`. For each size it writes a
-synthetic knowledge base, then reports, in one process and on the same file:
+synthetic knowledge base, then reports, on the same file:
 - lark's bare parse (a `Lark.parse` building a tree, as lark's users call it; also with the
   garbage collector paused, which is what tnetc does while it parses),
-- tnetc's stages: parse, resolve (merge), check, emit (`--target prompt`), and the whole,
-- a second, cached run of the front end,
+- tnetc's stages in this process: parse, resolve (merge), check, emit (`--target prompt`),
+- the whole `tnetc compile --target prompt --no-cache` as a user runs it (a fresh process:
+  start-up, imports, front end, emission), and the same with the cache on, first and second run,
+- a second `tnetc check` over the unchanged file (answered from the cache),
 - and, once, the wall time of `tnetc check examples/assembly.tnet` in a fresh process.
 Targets (issue 2): whole <= 1.5 x lark's bare parse; 10x input <= 11x time; cached 10,000-word
 run < 1 s; `tnetc check` on the example < 300 ms.
@@ -69,20 +71,34 @@ def measure(words: int, workdir: Path, parser: lark.Lark) -> dict[str, float]:
     row["check_s"], found = timed(check, kb)
     assert not any(d.is_error for d in found), [d for d in found if d.is_error][:3]
     out = workdir / f"out_{words}"
+    gc.freeze()  # as the CLI does once the front end is done
     row["emit_prompt_s"], files = timed(emit_prompts, kb, out)
+    gc.unfreeze()
     row["prompts_written"] = len(files)
-    row["whole_s"] = row["parse_s"] + row["resolve_s"] + row["check_s"] + row["emit_prompt_s"]
+    shutil.rmtree(out, ignore_errors=True)
+
+    row["whole_s"] = tnetc("compile", "--no-cache", "-t", "prompt", "-o", out, path)
     row["whole_over_bare"] = row["whole_s"] / row["lark_bare_parse_s"]
     row["whole_over_bare_nogc"] = row["whole_s"] / row["lark_bare_parse_nogc_s"]
     row["mb_per_s"] = megabytes / row["whole_s"]
-
     cache = workdir / "cache"
-    shutil.rmtree(cache, ignore_errors=True)
-    row["first_run_front_end_s"] = timed(compile_file, path, cache)[0]
-    row["cached_run_front_end_s"], hit = timed(compile_file, path, cache)
+    row["whole_cache_first_s"] = tnetc("compile", "--cache-dir", cache, "-t", "prompt", "-o", out, path)
+    row["whole_cache_second_s"] = tnetc("compile", "--cache-dir", cache, "-t", "prompt", "-o", out, path)
+    row["check_cached_s"] = tnetc("check", "--cache-dir", cache, path)
+    row["cache_hit_front_end_s"], hit = timed(compile_file, path, cache)
     assert hit.from_cache
     shutil.rmtree(out, ignore_errors=True)
     return row
+
+
+def tnetc(*args: object) -> float:
+    """Wall time of one `tnetc` command in a fresh process (exit 0 or 1 both count as done)."""
+    command = [sys.executable, "-m", "thinknet_dsl.cli", *map(str, args)]
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    elapsed = time.perf_counter() - start
+    assert done.returncode in (0, 1), done.stderr[-2000:]
+    return elapsed
 
 
 def check_wall_time(runs: int = 5) -> float:
@@ -115,9 +131,11 @@ def main() -> None:
             f"{row['words']:>6} words {row['megabytes']:.2f} MB | lark bare {row['lark_bare_parse_s']:.2f}s"
             f" (gc paused {row['lark_bare_parse_nogc_s']:.2f}s) | parse {row['parse_s']:.2f}s"
             f" resolve {row['resolve_s']:.3f}s check {row['check_s']:.2f}s emit {row['emit_prompt_s']:.2f}s"
-            f" | whole {row['whole_s']:.2f}s = {row['whole_over_bare']:.2f}x bare"
+            f"\n        whole `tnetc compile -t prompt` {row['whole_s']:.2f}s = {row['whole_over_bare']:.2f}x bare"
             f" ({row['whole_over_bare_nogc']:.2f}x gc-paused bare), {row['mb_per_s']:.2f} MB/s"
-            f" | cached front end {row['cached_run_front_end_s']:.3f}s"
+            f" | with cache: first {row['whole_cache_first_s']:.2f}s, second {row['whole_cache_second_s']:.2f}s"
+            f" | second `tnetc check` {row['check_cached_s']:.2f}s (cache hit in-process"
+            f" {row['cache_hit_front_end_s']:.2f}s)"
         )
     if "time_ratio_largest_over_smallest" in report:
         print(

@@ -7,12 +7,9 @@ with typed parameters, descriptions, `requires` and `effect` at the leaves.
 
 from __future__ import annotations
 
-import random
 
-
-def synthetic_kb(words: int, seed: int = 7) -> str:
+def synthetic_kb(words: int) -> str:
     """Source text of a valid knowledge base with `words` task words (a third are tasks)."""
-    rng = random.Random(seed)
     tasks = max(1, words // 3)
     actions = words - tasks
     out = [
@@ -22,7 +19,6 @@ def synthetic_kb(words: int, seed: int = 7) -> str:
         'type place "Somewhere an item can be."',
         "type tool : item",
         "predicate at(i: item, p: place)",
-        "predicate holding(i: item)",
         "predicate hand_empty",
         "predicate done(i: item)",
         "",
@@ -38,9 +34,10 @@ def synthetic_kb(words: int, seed: int = 7) -> str:
             "",
         ]
     for t in range(tasks):
-        # Children come from later tasks (a DAG, so every task bottoms out) or from actions.
-        later = [f"Task{c}" for c in range(t + 1, min(tasks, t + 40)) if rng.random() < 0.15][:2]
-        leaves = [f"Act{rng.randrange(actions)}" for _ in range(3)]
+        # Tasks form a binary tree under the manager's Task0 (every task reachable, every one
+        # bottoming out); each also uses three actions.
+        later = [f"Task{c}" for c in (2 * t + 1, 2 * t + 2) if c < tasks]
+        leaves = [f"Act{(3 * t + k) % actions}" for k in range(3)]
         children = list(dict.fromkeys(later + leaves))
         a, b, c = leaves[0], leaves[1], leaves[2]
         sub = later[0] if later else a

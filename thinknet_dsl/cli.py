@@ -51,6 +51,23 @@ def with_cache_options(command: Callable) -> Callable:
     return command
 
 
+def _compile(path: Path, cache_dir: Path | None, no_cache: bool, *, need_kb: bool = True):
+    """The front end for one command; the IR then lives until exit, so the collector skips it.
+
+    `need_kb=False` (for `check`) leaves a cached IR unread: its diagnostics are all it needs."""
+    import gc
+
+    from thinknet_dsl import collector
+    from thinknet_dsl.compiler import compile_file
+
+    with collector.paused():
+        compilation = compile_file(path, _cache_dir(cache_dir, no_cache))
+        if need_kb:
+            compilation.kb  # noqa: B018  (reads a cached IR now, while the collector is paused)
+        gc.freeze()
+    return compilation
+
+
 def _cache_dir(cache_dir: Path | None, no_cache: bool) -> Path | None:
     import os
 
@@ -73,11 +90,9 @@ def main() -> None:
 @with_cache_options
 def check(files: tuple[Path, ...], fmt: str, cache_dir: Path | None, no_cache: bool) -> None:
     """Check FILES (and what they import) for errors and warnings."""
-    from thinknet_dsl.compiler import compile_file
-
     found: list[Diagnostic] = []
     for path in files:
-        found.extend(compile_file(path, _cache_dir(cache_dir, no_cache)).diagnostics)
+        found.extend(_compile(path, cache_dir, no_cache, need_kb=False).diagnostics)
     _echo_diagnostics(found, fmt)
     if fmt != "json":
         click.echo(render.summary(found, len(files)), err=True)
@@ -157,13 +172,11 @@ def compile_command(
     no_cache: bool,
 ) -> None:
     """Compile FILE to prompts, reply schemas, the IR as JSON or the original KB format."""
-    from thinknet_dsl.compiler import compile_file
-
     for target in targets:
         if target not in TARGETS:
             hint = did_you_mean(target, TARGETS)
             _fail(f"unknown target `{target}`" + (f"; {hint}" if hint else f" (choose from {', '.join(TARGETS)})"))
-    compilation = compile_file(file, _cache_dir(cache_dir, no_cache))
+    compilation = _compile(file, cache_dir, no_cache)
     errors = [d for d in compilation.diagnostics if d.is_error]
     if errors:
         _echo_diagnostics(errors)
@@ -224,9 +237,8 @@ def import_command(source: Path, out: Path) -> None:
 def graph(file: Path, fmt: str, out: Path | None, cache_dir: Path | None, no_cache: bool) -> None:
     """Draw the task-word graph: may-generate and may-follow edges, recursion marked."""
     from thinknet_dsl.backends.graph import dot, mermaid
-    from thinknet_dsl.compiler import compile_file
 
-    compilation = compile_file(file, _cache_dir(cache_dir, no_cache))
+    compilation = _compile(file, cache_dir, no_cache)
     errors = [d for d in compilation.diagnostics if d.is_error]
     if errors:
         _echo_diagnostics(errors)

@@ -10,10 +10,11 @@ from __future__ import annotations
 import hashlib
 import os
 import pickle
-from dataclasses import dataclass
+from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
 
+from thinknet_dsl import collector
 from thinknet_dsl.diagnostics import Diagnostic, has_errors
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.resolve import display_path, load
@@ -22,11 +23,25 @@ from thinknet_dsl.syntax.parse import grammar_text
 DEFAULT_CACHE_DIR = Path(".tnetc_cache")
 
 
-@dataclass
 class Compilation:
-    kb: ir.KnowledgeBase
-    diagnostics: list[Diagnostic]
-    from_cache: bool = False
+    """A checked knowledge base. From the cache, the IR is read only when first asked for:
+    `tnetc check` needs just the diagnostics."""
+
+    def __init__(
+        self,
+        kb: ir.KnowledgeBase | Callable[[], ir.KnowledgeBase],
+        diagnostics: list[Diagnostic],
+        from_cache: bool = False,
+    ) -> None:
+        self._kb = kb
+        self.diagnostics = diagnostics
+        self.from_cache = from_cache
+
+    @property
+    def kb(self) -> ir.KnowledgeBase:
+        if callable(self._kb):
+            self._kb = self._kb()
+        return self._kb
 
     @property
     def ok(self) -> bool:
@@ -44,9 +59,10 @@ def _fingerprint() -> str:
     return hashlib.sha256("\n".join([version, grammar_text(), *stamps]).encode()).hexdigest()
 
 
-def _entry_path(cache_dir: Path, root: Path) -> Path:
-    key = hashlib.sha256(f"{_fingerprint()}\n{root.resolve()}\n{Path.cwd()}".encode()).hexdigest()
-    return cache_dir / f"{key[:32]}.pickle"
+def _entry_paths(cache_dir: Path, root: Path) -> tuple[Path, Path]:
+    """The entry's two files: the file hashes with the diagnostics, and the IR."""
+    key = hashlib.sha256(f"{_fingerprint()}\n{os.path.abspath(root)}\n{Path.cwd()}".encode()).hexdigest()[:32]
+    return cache_dir / f"{key}.diagnostics.pickle", cache_dir / f"{key}.ir.pickle"
 
 
 def _file_hash(path: str) -> str | None:
@@ -56,23 +72,48 @@ def _file_hash(path: str) -> str | None:
         return None
 
 
-def _lookup(entry: Path) -> Compilation | None:
-    try:
-        hashes, kb, diagnostics = pickle.loads(entry.read_bytes())
-    except Exception:  # a stale, truncated or foreign entry is simply a miss
-        return None
-    if any(_file_hash(path) != digest for path, digest in hashes.items()):
-        return None
-    return Compilation(kb, diagnostics, from_cache=True)
+def _unpickle(path: Path) -> object:
+    with collector.paused():
+        return pickle.loads(path.read_bytes())
 
 
-def _store(entry: Path, hashes: dict[str, str], compilation: Compilation) -> None:
+def _digest(hashes: dict[str, str]) -> str:
+    return hashlib.sha256(repr(sorted(hashes.items())).encode()).hexdigest()
+
+
+def _lookup(head: Path, body: Path, root: Path) -> Compilation | None:
     try:
-        entry.parent.mkdir(parents=True, exist_ok=True)
-        (entry.parent / ".gitignore").write_text("*\n")
-        temporary = entry.with_suffix(f".{os.getpid()}.tmp")
-        temporary.write_bytes(pickle.dumps((hashes, compilation.kb, compilation.diagnostics), protocol=5))
-        temporary.replace(entry)
+        hashes, diagnostics = _unpickle(head)
+    except Exception:  # a missing, stale, truncated or foreign entry is simply a miss
+        return None
+    if not body.exists() or any(_file_hash(path) != digest for path, digest in hashes.items()):
+        return None
+
+    def read_ir() -> ir.KnowledgeBase:
+        try:
+            digest, kb = _unpickle(body)
+            if digest == _digest(hashes):
+                return kb
+        except Exception:  # overwritten meanwhile by a run over other contents: resolve anew
+            pass
+        with collector.paused():
+            return load(root).kb
+
+    return Compilation(read_ir, diagnostics, from_cache=True)
+
+
+def _store(head: Path, body: Path, hashes: dict[str, str], compilation: Compilation) -> None:
+    try:
+        head.parent.mkdir(parents=True, exist_ok=True)
+        (head.parent / ".gitignore").write_text("*\n")
+        # The IR first: an entry is valid once its head is in place, and each file lands whole.
+        ir_value = (_digest(hashes), compilation.kb)
+        for path, value in ((body, ir_value), (head, (hashes, compilation.diagnostics))):
+            with collector.paused():
+                data = pickle.dumps(value, protocol=5)
+            temporary = path.with_suffix(f".{os.getpid()}.tmp")
+            temporary.write_bytes(data)
+            temporary.replace(path)
     except OSError:
         pass  # a read-only or full disk costs speed, never correctness
 
@@ -81,13 +122,15 @@ def compile_file(path: Path, cache_dir: Path | None = None) -> Compilation:
     """Parse, resolve and check `path` and its imports; `cache_dir=None` disables caching."""
     from thinknet_dsl.check import check
 
-    entry = _entry_path(cache_dir, path) if cache_dir else None
-    if entry and (hit := _lookup(entry)):
+    entry = _entry_paths(cache_dir, path) if cache_dir else None
+    if entry and (hit := _lookup(*entry, path)):
         return hit
-    resolution = load(path)
-    diagnostics = resolution.diagnostics + check(resolution.kb, resolution.broken_names)
+    with collector.paused():
+        resolution = load(path)
+        read = display_path(path) in resolution.hashes
+        diagnostics = resolution.diagnostics + (check(resolution.kb, resolution.broken_names) if read else [])
     diagnostics.sort(key=Diagnostic.sort_key)
     compilation = Compilation(resolution.kb, diagnostics)
-    if entry and resolution.hashes and display_path(path) in resolution.hashes:
-        _store(entry, resolution.hashes, compilation)
+    if entry and read:
+        _store(*entry, resolution.hashes, compilation)
     return compilation

@@ -142,20 +142,45 @@ def pretty_json(value: Any, indent: int = 0, column: int | None = None) -> str:
 
     `indent` is the indentation of the value's lines, `column` where its first line starts.
     """
-    flat = json.dumps(value, ensure_ascii=False)
+    flats: dict[int, str] = {}
+    _flat(value, flats)
+    return _layout(value, indent, column, flats)
+
+
+def _flat(value: Any, flats: dict[int, str]) -> str:
+    """`json.dumps(value)`, built from its parts so that each part's text is computed once."""
+    if isinstance(value, dict):
+        text = "{" + ", ".join(f"{_scalar(k)}: {_flat(v, flats)}" for k, v in value.items()) + "}"
+    elif isinstance(value, list):
+        text = "[" + ", ".join(_flat(v, flats) for v in value) + "]"
+    else:
+        return _scalar(value)
+    flats[id(value)] = text
+    return text
+
+
+_ENCODER = json.JSONEncoder(ensure_ascii=False)
+
+
+def _scalar(value: Any) -> str:
+    return _ENCODER.encode(value)
+
+
+def _layout(value: Any, indent: int, column: int | None, flats: dict[int, str]) -> str:
+    flat = flats.get(id(value)) or _scalar(value)
     if (indent if column is None else column) + len(flat) < _WIDTH or not isinstance(value, dict | list) or not value:
         return flat
     inner = indent + 2
     if isinstance(value, dict):
-        keys = [json.dumps(k, ensure_ascii=False) + ": " for k in value]
-        lines = [k + pretty_json(v, inner, inner + len(k)) for k, v in zip(keys, value.values(), strict=True)]
+        keys = [_scalar(k) + ": " for k in value]
+        lines = [k + _layout(v, inner, inner + len(k), flats) for k, v in zip(keys, value.values(), strict=True)]
         brackets = "{}"
     elif any(isinstance(v, dict | list) for v in value):
-        lines = [pretty_json(v, inner) for v in value]
+        lines = [_layout(v, inner, None, flats) for v in value]
         brackets = "[]"
     else:  # scalars: as many to a line as fit
         lines = [""]
-        for item in (json.dumps(v, ensure_ascii=False) for v in value):
+        for item in (_scalar(v) for v in value):
             if lines[-1] and inner + len(lines[-1]) + len(item) + 3 > _WIDTH:
                 lines.append("")
             lines[-1] += (", " if lines[-1] else "") + item
@@ -309,15 +334,16 @@ class PromptEmitter:
             "output_json": _sequence(steps),
         }
 
-    def context(self, task: str, data: dict) -> dict:
-        """The template variables (`TEMPLATE_VARIABLES`) for `task` with input JSON `data`."""
+    def context(self, task: str, data: dict, input_json: str | None = None) -> dict:
+        """The template variables (`TEMPLATE_VARIABLES`) for `task` with input JSON `data`
+        (`input_json`: its text, when already laid out)."""
         decl = find_task(self.kb, task)
         low, high = patterns.length_bounds(decl.sequences)
         return {
             "domain": {"name": self.kb.domain.name, "description": self.kb.domain.description},
             "task": task,
             "introduction": decl.doc,
-            "input_json": pretty_json(data),
+            "input_json": input_json or pretty_json(data),
             "output_example": self._output_example(data),
             "steps": {"min": low, "max": high},
             "rules": list(decl.rules),
@@ -328,10 +354,12 @@ class PromptEmitter:
             "problem": self._problem_context,
         }
 
-    def prompt(self, task: str, values: dict | None = None, data: dict | None = None) -> str:
-        """The full prompt text for `task` (`data`: its input JSON, when already built)."""
+    def prompt(
+        self, task: str, values: dict | None = None, data: dict | None = None, input_json: str | None = None
+    ) -> str:
+        """The full prompt text for `task` (`data`, `input_json`: its input JSON, when already built)."""
         data = data if data is not None else self.input(task, values)
-        template, context = self._template(task), self.context(task, data)
+        template, context = self._template(task), self.context(task, data, input_json)
         try:
             return template.render(context)
         except Exception as error:  # a user template may fail in any way; report where
@@ -339,14 +367,14 @@ class PromptEmitter:
 
     # ------------------------------------------------------------------ files
 
-    def emit_input(self, out: Path, task: str, data: dict) -> Path:
+    def emit_input(self, out: Path, task: str, input_json: str) -> Path:
         path = out / f"{task}.json"
-        path.write_text(json.dumps(data, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+        path.write_text(input_json + "\n", encoding="utf-8")
         return path
 
-    def emit_prompt(self, out: Path, task: str, data: dict) -> Path:
+    def emit_prompt(self, out: Path, task: str, data: dict, input_json: str) -> Path:
         path = out / f"{task}.prompt.txt"
-        path.write_text(self.prompt(task, data=data), encoding="utf-8")
+        path.write_text(self.prompt(task, data=data, input_json=input_json), encoding="utf-8")
         return path
 
     def emit_index(self, out: Path, entries: list[dict]) -> Path:
@@ -363,7 +391,8 @@ class PromptEmitter:
         entries: list[dict] = []
         for task in self.kb.tasks:
             data = self.input(task)
-            written = [self.emit_input(out, task, data), self.emit_prompt(out, task, data)]
+            text = pretty_json(data)
+            written = [self.emit_input(out, task, text), self.emit_prompt(out, task, data, text)]
             paths += written
             entries.append(
                 {

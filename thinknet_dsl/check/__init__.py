@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from thinknet_dsl import collector
 from thinknet_dsl.check import names, problems, tasks  # noqa: F401  (registers the rules)
 from thinknet_dsl.check.context import RULE_DOCS, RULES, Context
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
-from thinknet_dsl.syntax.parse import _no_gc
 
 __all__ = ["RULE_DOCS", "check"]
 
@@ -25,6 +25,6 @@ def check(kb: ir.KnowledgeBase, broken_names: Iterable[str] = frozenset()) -> li
     over a large knowledge base would otherwise cost more than the checks themselves.
     """
     context = Context(kb, broken_names)
-    with _no_gc():
+    with collector.paused():
         found = [diagnostic for _, run in RULES for diagnostic in run(context)]
     return sorted(found, key=Diagnostic.sort_key)

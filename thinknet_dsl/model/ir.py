@@ -61,6 +61,21 @@ class Node(BaseModel):
     def kind(self) -> str:
         return type(self).__name__.lower()
 
+    def __reduce_ex__(self, protocol: object) -> tuple:
+        # Pickle a node as its class and field values: the cache stores hundreds of thousands
+        # of nodes, and pydantic's generic state is several times slower to write and read.
+        return (_restore, (type(self), tuple(self.__dict__.values())))
+
+
+def _restore(cls: type[Node], values: tuple) -> Node:
+    """Rebuild a pickled node without validating it again (it was valid when pickled)."""
+    node = cls.__new__(cls)
+    object.__setattr__(node, "__dict__", dict(zip(cls.__pydantic_fields__, values, strict=True)))
+    object.__setattr__(node, "__pydantic_fields_set__", set())
+    object.__setattr__(node, "__pydantic_extra__", None)
+    object.__setattr__(node, "__pydantic_private__", None)
+    return node
+
 
 class NameRef(Node):
     """A use of a declared name, with the span of the use."""

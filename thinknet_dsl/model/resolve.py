@@ -8,6 +8,7 @@ reported at the `import` line. Duplicate names are reported at the second declar
 from __future__ import annotations
 
 import hashlib
+import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,9 +34,14 @@ class Resolution:
 def display_path(path: Path) -> str:
     """A path as diagnostics show it: relative to the working directory where possible."""
     try:
-        return str(path.resolve().relative_to(Path.cwd().resolve()))
+        return str(_absolute(path).relative_to(_absolute(Path.cwd())))
     except ValueError:
         return str(path)
+
+
+def _absolute(path: Path) -> Path:
+    """An absolute, normalised path; links are not followed, so `/dev/fd/N` stays readable."""
+    return Path(os.path.abspath(path))
 
 
 def _whole_file(path: str) -> ir.Span:
@@ -111,11 +117,11 @@ def load(root: Path, reader: Reader = _read_disk) -> Resolution:
         broken.update(result.broken_names)
         for declaration in result.module.declarations:
             if isinstance(declaration, ir.Import):
-                visit((path.parent / declaration.path).resolve(), declaration, (*stack, path))
+                visit(_absolute(path.parent / declaration.path), declaration, (*stack, path))
         modules.append(result.module)
 
-    visit(root.resolve(), None, ())
-    root_module = next((m for m in modules if m.path == display_path(root.resolve())), None)
+    visit(_absolute(root), None, ())
+    root_module = next((m for m in modules if m.path == display_path(root)), None)
     kb, merge_diagnostics = merge(modules, root_module, root.stem)
     return Resolution(kb, diagnostics + merge_diagnostics, broken, hashes)
 

@@ -7,19 +7,17 @@ restarts at the next top-level declaration so that one mistake does not hide the
 
 from __future__ import annotations
 
-import gc
 import itertools
 import re
 import textwrap
 import threading
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib import resources
 
 from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
+from thinknet_dsl import collector
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
 
@@ -595,21 +593,9 @@ def _lark() -> Lark:
     return _parser
 
 
-@contextmanager
-def _no_gc() -> Iterator[None]:
-    """Pause the cycle collector: parsing allocates many objects and makes no cycles."""
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
-
-
 def parse_text(text: str, path: str = "<string>") -> ParseResult:
     """Parse one file's text. Never raises: problems come back as diagnostics."""
-    with _lock, _no_gc():
+    with _lock, collector.paused():
         _builder.path = path
         _builder.diagnostics = []
         try:
