@@ -1,0 +1,167 @@
+"""The reference of every diagnostic code, as Markdown (`docs/diagnostics.md` is generated from it).
+
+Check rules document themselves in their docstrings (`RULE_DOCS`); the codes the parser, the
+resolver and the importer emit are documented here, in the same sections.
+"""
+
+from __future__ import annotations
+
+import re
+import textwrap
+
+from thinknet_dsl.check import RULE_DOCS
+from thinknet_dsl.diagnostics import CODES
+
+_FRONT_END_DOCS = {
+    "TN001": """
+        ## What it does
+        Reports a file that cannot be read, holds binary data (a NUL byte) or is not UTF-8.
+
+        ## Why is this bad?
+        Nothing in it can be checked or compiled.
+
+        ## Use instead
+        Save `.tnet` files as UTF-8 text (a byte-order mark is accepted).
+    """,
+    "TN002": """
+        ## What it does
+        Reports an `import` whose file does not exist or cannot be read.
+
+        ## Example
+        ```tnet
+        import "lib/comon.tnet"
+        ```
+
+        ## Use instead
+        ```tnet
+        import "lib/common.tnet"   // relative to the importing file
+        ```
+    """,
+    "TN003": """
+        ## What it does
+        Reports files that import each other, directly or through others, naming the chain.
+
+        ## Why is this bad?
+        The declarations of a cycle have no order in which each file sees what it uses.
+
+        ## Use instead
+        Move what both files need into a third file that both import.
+    """,
+    "TN006": """
+        ## What it does
+        `tnetc import` met a parameter type of the paper's format with no `.tnet` equivalent
+        (the format knows `str`, `int`, `float`, `bool` and `List[...]`).
+
+        ## Use instead
+        The parameter is imported as `text`; give it the right type in the `.tnet` file.
+    """,
+    "TN007": """
+        ## What it does
+        `tnetc import` read JSON that is invalid or not in the knowledge-base shape; the
+        message names the JSON path (e.g. `$.PlanAssembly.rules.possible_subtasks[2]`).
+
+        ## Use instead
+        Fix the named value; the paper's own example inputs often need their JSON repaired.
+    """,
+    "TN101": """
+        ## What it does
+        The parser met a token it did not expect; the help line lists what it expected there.
+        After an error the parser resumes at the next top-level declaration, so every broken
+        declaration is reported once.
+
+        ## Example
+        ```tnet
+        action PickPart(p: part {
+        ```
+
+        ## Use instead
+        ```tnet
+        action PickPart(p: part) {
+        ```
+    """,
+    "TN102": """
+        ## What it does
+        Reports a character that cannot start any token, such as `$` or a stray control character.
+    """,
+    "TN103": """
+        ## What it does
+        Reports a `"` string that is not closed on its line.
+
+        ## Use instead
+        Close it, or write text over several lines as a `\"\"\"` string.
+    """,
+    "TN104": """
+        ## What it does
+        Reports a statement that may appear once in its block, such as `until`, `skill`,
+        `describe`, `model`, `template` or `input`, written twice.
+    """,
+    "TN105": """
+        ## What it does
+        Reports a statement in a block it does not belong to, such as `can` in a planner or
+        `model` in a robot; the help line lists what the block takes.
+    """,
+    "TN106": """
+        ## What it does
+        Warns about an unknown escape sequence in a string, such as `\\q`; it is kept as written.
+
+        ## Use instead
+        Write `\\\\` for a backslash; the escapes are `\\" \\\\ \\n \\t \\r \\0 \\/ \\uXXXX`.
+    """,
+    "TN205": """
+        ## What it does
+        Reports a name declared twice in one namespace (types, predicates, task words — actions
+        and tasks share one —, planners, robots, problems, examples, tests), also across imported
+        files. The first declaration wins; the message says where it is.
+    """,
+    "TN211": """
+        ## What it does
+        Reports a `type` named like a built-in type: `text`, `int`, `float`, `bool` or `list`.
+    """,
+}
+
+
+def _body(code: str) -> str:
+    if code in RULE_DOCS:
+        return RULE_DOCS[code].partition("\n")[2].strip()  # the first line repeats the summary
+    return textwrap.dedent(_FRONT_END_DOCS.get(code, "")).strip()
+
+
+def explain(code: str) -> str:
+    """One code's reference: heading, summary and its sections (headings one level down)."""
+    meta = CODES[code]
+    body = re.sub(r"^## ", "#### ", _body(code), flags=re.MULTILINE)
+    return f"### {code} `{meta.name}` ({meta.severity.value})\n\n{meta.summary}\n\n{body}".rstrip() + "\n"
+
+
+_FAMILIES = {
+    "TN0": "Input files and imports",
+    "TN1": "Syntax",
+    "TN2": "Names and types",
+    "TN3": "Structure and recursion",
+    "TN4": "Problems",
+    "TN5": "Examples and tests",
+}
+
+
+def markdown() -> str:
+    """The whole reference, grouped by family, in code order."""
+    out = [
+        "# Diagnostic codes",
+        "",
+        "Every finding of `tnetc check` has a stable code, a severity, a location and a message;",
+        "the help line says how to fix it. This page is generated from the rules' own documentation",
+        "(`python -m thinknet_dsl.check.reference > docs/diagnostics.md`); a test keeps it current.",
+        "",
+    ]
+    for prefix, title in _FAMILIES.items():
+        codes = [c for c in sorted(CODES) if c.startswith(prefix)]
+        if codes:
+            out += [f"## {title}", ""] + [explain(c) for c in codes]
+    others = [c for c in sorted(CODES) if c[:3] not in _FAMILIES]
+    if others:
+        out += ["## Planning and verification", ""] + [explain(c) for c in others]
+    return "\n".join(out)
+
+
+if __name__ == "__main__":
+    print(markdown(), end="")
