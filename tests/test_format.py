@@ -16,7 +16,7 @@ from thinknet_dsl.model.compare import strip_spans
 from thinknet_dsl.syntax.format import format_module, format_pattern
 from thinknet_dsl.syntax.parse import fold, parse_text
 
-REFERENCE = Path("/work/shared/reference/think_net_prompt/planner_LOAD.json")
+REFERENCE = Path(__file__).parent.parent.parent / "shared" / "reference" / "think_net_prompt" / "planner_LOAD.json"
 EXAMPLES = sorted((Path(__file__).resolve().parent.parent / "examples").glob("*.tnet"))
 
 EVERYTHING = '''

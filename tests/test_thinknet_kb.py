@@ -18,7 +18,7 @@ from thinknet_dsl.model.compare import strip_spans
 from thinknet_dsl.syntax.format import format_module
 from thinknet_dsl.syntax.parse import parse_text
 
-REFERENCE = Path("/work/shared/reference/think_net_prompt/planner_LOAD.json")
+REFERENCE = Path(__file__).parent.parent.parent / "shared" / "reference" / "think_net_prompt" / "planner_LOAD.json"
 
 
 def knowledge_base(module: ir.Module) -> ir.KnowledgeBase:
