@@ -274,7 +274,20 @@ def test_unexpected_token_says_what_was_expected() -> None:
     assert diagnostic.code == "TN101"
     assert (diagnostic.span.line, diagnostic.span.column) == (3, 1)
     assert "`}`" in diagnostic.message
-    assert diagnostic.help == "expected a name"
+    assert diagnostic.help == "expected `not`, a name"
+
+
+@pytest.mark.parametrize(
+    ("source", "expected"),
+    [
+        ("problem p { objects { a part } }", "expected `,`, `:`"),
+        ("action A(p: part {", "expected `)`, `,`, `=`, `[`, a string"),
+        ("test t { assert }", "expected `expands`, `goal`, `plan`, `solvable`, `steps`"),
+    ],
+)
+def test_expected_lists_name_only_what_may_stand_there(source: str, expected: str) -> None:
+    (diagnostic,) = parse_text(source, "t.tnet").diagnostics
+    assert diagnostic.help == expected
 
 
 def test_unterminated_string() -> None:

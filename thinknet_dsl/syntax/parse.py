@@ -662,6 +662,22 @@ def _describe_expected(names: set[str], parser: Lark) -> str:
     return ", ".join(sorted(words))
 
 
+def _expected_terminals(error: UnexpectedInput) -> set[str]:
+    """What the parser would have accepted. The parser's own answer is exact; the lexer's list
+    (all lark has for some errors) may name terminals of other states, and never keywords that
+    lex as names."""
+    interactive = getattr(error, "interactive_parser", None)
+    if interactive is not None:
+        kept = len(_builder.diagnostics)
+        try:
+            return set(interactive.accepts())
+        except Exception:  # a trial feed failed inside lark: fall back to its plain list
+            pass
+        finally:
+            del _builder.diagnostics[kept:]  # trial reductions must leave no findings behind
+    return set(getattr(error, "expected", None) or getattr(error, "allowed", None) or ())
+
+
 def _syntax_diagnostic(error: UnexpectedInput, text: str, path: str) -> Diagnostic:
     lines = text.count("\n") + 1
     line = error.line if isinstance(error.line, int) and error.line > 0 else lines
@@ -670,9 +686,7 @@ def _syntax_diagnostic(error: UnexpectedInput, text: str, path: str) -> Diagnost
         last = text.rstrip().rsplit("\n", 1)[-1]
         line, column = len(text.rstrip().split("\n")), len(last) + 1
     span = ir.Span(path, line, column, line, column + 1)
-    expected = _describe_expected(
-        set(getattr(error, "expected", None) or getattr(error, "allowed", None) or ()), _lark()
-    )
+    expected = _describe_expected(_expected_terminals(error), _lark())
     if isinstance(error, UnexpectedCharacters):
         char = text[error.pos_in_stream] if 0 <= error.pos_in_stream < len(text) else "?"
         if char == '"':
