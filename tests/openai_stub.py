@@ -1,0 +1,166 @@
+"""A real OpenAI-compatible HTTP server on loopback, for tests: scripted replies and faults.
+
+`OpenAIStub(script)` listens on 127.0.0.1 on a free port and answers each
+`POST /v1/chat/completions` with the next `Step` of its script (then `default`). It records
+every request (headers and JSON body) and the most requests it held at once.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
+
+USAGE = {"prompt_tokens": 11, "completion_tokens": 7, "total_tokens": 18}
+
+
+@dataclass(frozen=True)
+class Step:
+    """One scripted answer: a chat completion with `content`, else `body` as it is, after `delay` s.
+
+    `hangup` closes the connection without answering.
+    """
+
+    status: int = 200
+    content: str | None = None
+    body: str | None = None
+    headers: dict[str, str] = field(default_factory=dict)
+    delay: float = 0.0
+    hangup: bool = False
+    finish_reason: str = "stop"
+
+
+def reply(content: str, **options: Any) -> Step:
+    return Step(content=content, **options)
+
+
+def fault(status: int, body: str = "", **options: Any) -> Step:
+    return Step(status=status, body=body, **options)
+
+
+@dataclass
+class Received:
+    path: str
+    headers: dict[str, str]
+    body: Any
+
+
+class _Server(ThreadingHTTPServer):
+    daemon_threads = True
+    request_queue_size = 64
+
+    def handle_error(self, request, client_address) -> None:
+        """A client that gave up (timeout) leaves a broken pipe behind: not an error here."""
+
+
+class OpenAIStub:
+    def __init__(self, script: list[Step] | tuple[Step, ...] = (), default: Step | None = None) -> None:
+        self.script = list(script)
+        self.default = default or reply('{"subtask_sequence": []}')
+        self.requests: list[Received] = []
+        self.in_flight = 0
+        self.max_in_flight = 0
+        self._lock = threading.Lock()
+        self._stopping = threading.Event()
+        self._server = _Server(("127.0.0.1", 0), self._handler())
+        self._thread = threading.Thread(target=self._server.serve_forever, args=(0.02,), daemon=True)
+
+    @property
+    def base_url(self) -> str:
+        return f"http://127.0.0.1:{self._server.server_address[1]}/v1"
+
+    def __enter__(self) -> OpenAIStub:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stopping.set()
+        self._server.shutdown()
+        self._server.server_close()
+
+    def _take(self, path: str, headers: dict[str, str], raw: bytes) -> tuple[Step, Any]:
+        try:
+            body = json.loads(raw)
+        except ValueError:
+            body = raw.decode("utf-8", "replace")
+        with self._lock:
+            self.requests.append(Received(path, headers, body))
+            self.in_flight += 1
+            self.max_in_flight = max(self.max_in_flight, self.in_flight)
+            return (self.script.pop(0) if self.script else self.default), body
+
+    def _done(self) -> None:
+        with self._lock:
+            self.in_flight -= 1
+
+    def _completion(self, step: Step, model: str) -> str:
+        return json.dumps(
+            {
+                "id": f"chatcmpl-{len(self.requests)}",
+                "object": "chat.completion",
+                "created": int(time.time()),
+                "model": model,
+                "choices": [
+                    {
+                        "index": 0,
+                        "message": {"role": "assistant", "content": step.content},
+                        "finish_reason": step.finish_reason,
+                    }
+                ],
+                "usage": USAGE,
+            }
+        )
+
+    def _handler(self) -> type[BaseHTTPRequestHandler]:
+        stub = self
+
+        class Handler(BaseHTTPRequestHandler):
+            protocol_version = "HTTP/1.1"
+
+            def log_message(self, format: str, *args: Any) -> None:
+                """Quiet."""
+
+            def do_POST(self) -> None:
+                raw = self.rfile.read(int(self.headers.get("Content-Length") or 0))
+                headers = {k.lower(): v for k, v in self.headers.items()}
+                if self.path != "/v1/chat/completions":
+                    self._send(404, json.dumps({"error": {"message": f"no route {self.path}"}}), {})
+                    return
+                step, request = stub._take(self.path, headers, raw)
+                try:
+                    if step.delay and stub._stopping.wait(step.delay):
+                        return
+                    if step.hangup:
+                        self.close_connection = True
+                        return
+                    body = step.body
+                    if step.content is not None:
+                        model = request.get("model", "stub") if isinstance(request, dict) else "stub"
+                        body = stub._completion(step, model)
+                    self._send(step.status, body or "", step.headers)
+                finally:
+                    stub._done()
+
+            def _send(self, status: int, body: str, headers: dict[str, str]) -> None:
+                data = body.encode("utf-8")
+                self.send_response(status)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(data)))
+                for name, value in headers.items():
+                    self.send_header(name, value)
+                self.end_headers()
+                self.wfile.write(data)
+
+        return Handler
+
+
+def closed_port_url() -> str:
+    """A loopback base URL where nothing listens (connection refused)."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    return f"http://127.0.0.1:{port}/v1"

@@ -1,0 +1,46 @@
+"""`make_llm`: backends from their `--llm` spec, with clear errors for bad specs and options."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from thinknet_dsl.llm import LLMConfigError, OpenAIChat, Replay, make_llm
+
+
+def test_openai_spec_with_options():
+    llm = make_llm("openai:llama3.1", base_url="http://localhost:11434/v1", timeout=5.0, concurrency=None)
+    assert isinstance(llm, OpenAIChat) and llm.name == "openai:llama3.1" and llm.model == "llama3.1"
+    assert llm.endpoint == "http://localhost:11434/v1/chat/completions"
+    assert (llm.timeout, llm.concurrency) == (5.0, 8)
+
+
+def test_replay_spec(tmp_path):
+    path = tmp_path / "run.json"
+    path.write_text(json.dumps({"exchanges": []}), encoding="utf-8")
+    llm = make_llm(f" Replay:{path}", base_url=None)
+    assert isinstance(llm, Replay) and llm.path == path and llm.name == f"replay:{path}"
+
+
+@pytest.mark.parametrize(
+    ("spec", "options", "says"),
+    [
+        ("offline", {}, "`offline` is provided by the runtime"),
+        ("opnai:gpt-4o", {}, "unknown LLM backend `opnai`; did you mean `openai`?"),
+        ("http:foo", {}, "unknown LLM backend `http`; write openai:MODEL, replay:RUN.json or offline"),
+        (
+            "gpt-4o",
+            {},
+            "`gpt-4o` is not an LLM spec: write openai:MODEL, replay:RUN.json or offline (e.g. openai:gpt-4o)",
+        ),
+        ("openai:", {}, "`openai:` names no model: write openai:MODEL"),
+        ("replay: ", {}, "names no recorded run: write replay:RUN.json"),
+        ("replay:run.json", {"base_url": "http://x"}, "`replay` takes no option base_url (it takes: none)"),
+        ("openai:m", {"colour": "red", "base_url": "http://x"}, "`openai` takes no option colour (it takes: api_key,"),
+    ],
+)
+def test_bad_specs_and_options(spec, options, says):
+    with pytest.raises(LLMConfigError) as info:
+        make_llm(spec, **options)
+    assert says in str(info.value)
