@@ -22,6 +22,7 @@ def test_diagnostics_page_is_generated_from_the_rules() -> None:
 
 @pytest.mark.parametrize("code", sorted(CODES))
 def test_every_code_is_explained(code: str) -> None:
+    assert f"### {code} " in markdown(), "a code outside the families of the reference page"
     text = explain(code)
     assert text.startswith(f"### {code} `{CODES[code].name}`")
     assert "#### What it does" in text

@@ -129,11 +129,35 @@ def _emit_thinknet_kb(kb, out: Path, problem: str | None, templates: Path | None
     return _write_json(out / f"{kb.domain.name}.json", export_kb(kb))
 
 
+PLANNERS_MISSING = "unified-planning is not installed: pip install 'thinknet-dsl[planners]'"
+
+
+def _emit_planning(kb, out: Path, problem: str | None, *, hierarchical: bool) -> list[Path]:
+    try:
+        from thinknet_dsl.backends.planning.export import export
+
+        written, diagnostics = export(kb, out, hierarchical=hierarchical, problem=problem)
+    except ImportError:
+        _fail(PLANNERS_MISSING)
+    _echo_diagnostics(diagnostics)
+    return written
+
+
+def _emit_pddl(kb, out: Path, problem: str | None, templates: Path | None) -> list[Path]:
+    return _emit_planning(kb, out, problem, hierarchical=False)
+
+
+def _emit_hddl(kb, out: Path, problem: str | None, templates: Path | None) -> list[Path]:
+    return _emit_planning(kb, out, problem, hierarchical=True)
+
+
 TARGETS: dict[str, Callable[..., list[Path]]] = {
     "prompt": _emit_prompt,
     "schema": _emit_schema,
     "json": _emit_json,
     "thinknet-kb": _emit_thinknet_kb,
+    "pddl": _emit_pddl,
+    "hddl": _emit_hddl,
 }
 
 
@@ -154,7 +178,9 @@ def _fail(message: str, code: int = EXIT_USAGE) -> None:
     help=f"What to emit: {', '.join(TARGETS)} (repeatable).",
 )
 @click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path), default=Path("out"), show_default=True)
-@click.option("--problem", default=None, help="Restrict object parameters to this problem's objects.")
+@click.option(
+    "--problem", default=None, help="Restrict object parameters to this problem's objects; write only its PDDL/HDDL."
+)
 @click.option(
     "--templates",
     type=click.Path(file_okay=False, exists=True, path_type=Path),
@@ -171,7 +197,7 @@ def compile_command(
     cache_dir: Path | None,
     no_cache: bool,
 ) -> None:
-    """Compile FILE to prompts, reply schemas, the IR as JSON or the original KB format."""
+    """Compile FILE to prompts, reply schemas, the IR as JSON, the original KB format, or PDDL/HDDL."""
     for target in targets:
         if target not in TARGETS:
             hint = did_you_mean(target, TARGETS)
@@ -251,6 +277,126 @@ def graph(file: Path, fmt: str, out: Path | None, cache_dir: Path | None, no_cac
             out.write_text(text, encoding="utf-8")
         except OSError as error:
             _fail(f"cannot write `{out}`: {error.strerror or error}")
+
+
+@main.command(name="verify")
+@click.argument("file", type=click.Path(path_type=Path))
+@click.argument("plan", type=click.Path(path_type=Path))
+@click.option("--problem", required=True, help="The problem of FILE the plan is for.")
+@click.option("--top", default=None, help="The task a bare sequence must decompose (default: the problem's task).")
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON (the shape is in docs/verify.md).")
+@with_cache_options
+def verify_command(
+    file: Path, plan: Path, problem: str, top: str | None, as_json: bool, cache_dir: Path | None, no_cache: bool
+) -> None:
+    """Verify PLAN, a plan or run file, for a problem of FILE: run it, check its tree, explain it by the tasks."""
+    from thinknet_dsl.verify.decompose import DecompositionLimit
+    from thinknet_dsl.verify.plan import deep_json, read_plan
+    from thinknet_dsl.verify.report import as_json as report_json
+    from thinknet_dsl.verify.report import summary, verify
+
+    fmt = "json" if as_json else "text"
+    compilation = _compile(file, cache_dir, no_cache)
+    errors = [d for d in compilation.diagnostics if d.is_error]
+    if errors:
+        _echo_diagnostics(errors, fmt)
+        click.echo(f"{render.summary(compilation.diagnostics, 1)} Nothing was verified.", err=True)
+        sys.exit(EXIT_USAGE)
+    kb = compilation.kb
+    if problem not in kb.problems:
+        hint = did_you_mean(problem, kb.problems)
+        _fail(f"`{file}` declares no problem `{problem}`" + (f"; {hint}" if hint else ""))
+    if top is not None and top not in kb.tasks:
+        hint = did_you_mean(top, kb.tasks)
+        _fail(f"`{file}` declares no task `{top}`" + (f"; {hint}" if hint else ""))
+    read, diagnostics = read_plan(plan)
+    if read is None:
+        _echo_diagnostics(diagnostics, fmt)
+        sys.exit(EXIT_USAGE)
+    try:
+        report = verify(kb, kb.problems[problem], read, top)
+    except DecompositionLimit as error:
+        _fail(f"cannot verify `{plan}`: {error}")
+    if as_json:
+        with deep_json():
+            click.echo(json.dumps(report_json(report, kb), indent=2, ensure_ascii=False))
+    else:
+        _echo_diagnostics([f.diagnostic for f in report.findings])
+        click.echo(summary(report), nl=False)
+    sys.exit(EXIT_OK if report.valid else EXIT_FINDINGS)
+
+
+@main.command(name="solve")
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--problem", required=True, help="The problem of FILE to plan for.")
+@click.option(
+    "--planner", default=None, help="An installed unified-planning engine (default: fast-downward flat, aries HTN)."
+)
+@click.option(
+    "--hierarchical/--flat",
+    default=False,
+    show_default=True,
+    help="Plan through the task hierarchy (HDDL), or with the actions alone (PDDL).",
+)
+@click.option(
+    "--timeout",
+    type=click.FloatRange(min=0, min_open=True),
+    default=60.0,
+    show_default=True,
+    help="Seconds the planner may search.",
+)
+@click.option("--depth", type=click.IntRange(min=0), default=None, help="The deepest decomposition aries tries.")
+@click.option(
+    "-o",
+    "--out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the plan here instead of standard output.",
+)
+@with_cache_options
+def solve_command(
+    file: Path,
+    problem: str,
+    planner: str | None,
+    hierarchical: bool,
+    timeout: float,
+    depth: int | None,
+    out: Path | None,
+    cache_dir: Path | None,
+    no_cache: bool,
+) -> None:
+    """Find a reference plan for a problem of FILE with a symbolic planner, in the paper's output format."""
+    compilation = _compile(file, cache_dir, no_cache)
+    errors = [d for d in compilation.diagnostics if d.is_error]
+    if errors:
+        _echo_diagnostics(errors)
+        click.echo(f"{render.summary(compilation.diagnostics, 1)} Nothing was solved.", err=True)
+        sys.exit(EXIT_USAGE if _is_io_failure(errors) else EXIT_FINDINGS)
+    kb = compilation.kb
+    if problem not in kb.problems:
+        hint = did_you_mean(problem, kb.problems)
+        _fail(f"`{file}` declares no problem `{problem}`" + (f"; {hint}" if hint else ""))
+    try:
+        from thinknet_dsl.backends.planning.solve import PlannerChoiceError, PlanningError, solve
+
+        plan, diagnostics = solve(kb, problem, hierarchical=hierarchical, planner=planner, timeout=timeout, depth=depth)
+    except ImportError:
+        _fail(PLANNERS_MISSING)
+    except PlannerChoiceError as error:
+        _fail(str(error))
+    except PlanningError as error:
+        _fail(str(error), EXIT_FINDINGS)
+    _echo_diagnostics(diagnostics)
+    text = json.dumps(plan, indent=2, ensure_ascii=False) + "\n"
+    if out is None:
+        click.echo(text, nl=False)
+    else:
+        try:
+            out.write_text(text, encoding="utf-8")
+        except OSError as error:
+            _fail(f"cannot write `{out}`: {error.strerror or error}")
+    steps = len(plan["subtask_sequence"])
+    click.echo(f"Plan for `{problem}` by {plan['planner']}: {steps} step(s).", err=True)
 
 
 @main.command()

@@ -41,7 +41,7 @@ def _codes(*rows: tuple[str, str, Severity, str]) -> dict[str, Code]:
 E, W = Severity.ERROR, Severity.WARNING
 
 #: The one table of codes. Families: TN0 input, TN1 syntax, TN2 names and types,
-#: TN3 structure and recursion, TN4 problems, TN5 examples and tests.
+#: TN3 structure and recursion, TN4 problems, TN5 examples and tests, TN7 plan verification.
 CODES: dict[str, Code] = _codes(
     ("TN001", "unreadable-file", E, "A file cannot be read or is not UTF-8 text."),
     ("TN002", "import-not-found", E, "An `import` names a file that does not exist."),
@@ -89,6 +89,18 @@ CODES: dict[str, Code] = _codes(
     ("TN502", "example-bad-input", E, "An example's input does not fit the task's parameters."),
     ("TN503", "example-bad-argument", E, "An example's output step is not a subtask or has a bad argument."),
     ("TN504", "test-bad-reference", E, "A test refers to something that does not exist."),
+    ("TN701", "step-not-executable", E, "A plan step's action has a precondition that does not hold."),
+    ("TN702", "unknown-action", E, "A plan step names no action (a task is not executable); a node no task word."),
+    ("TN703", "unknown-object", E, "A plan names an object the problem does not have, or an ambiguous alias."),
+    ("TN704", "bad-step-parameter", E, "A step or node gives an unknown parameter, omits one, or a wrong type."),
+    ("TN705", "goal-not-reached", E, "A goal of the problem does not hold after the plan's last step."),
+    ("TN706", "tree-breaks-pattern", E, "A tree node's children fit none of its task's sequence patterns."),
+    ("TN707", "no-decomposition", E, "No decomposition of the top task yields the plan's flat sequence."),
+    ("TN708", "invalid-plan-file", E, "A plan or run file cannot be read, is not JSON, or has a wrong shape."),
+    ("TN709", "binding-mismatch", E, "A node's argument differs from the value its parent's pattern binds it to."),
+    ("TN710", "alias-resolved", Severity.INFO, "A plan names an object by one of its aliases; the object is meant."),
+    ("TN711", "tree-sequence-mismatch", E, "A run file's tree leaves do not spell its `subtask_sequence`."),
+    ("TN712", "validators-disagree", E, "tnetc and unified-planning judge a plan differently (an internal error)."),
 )
 
 

@@ -11,6 +11,7 @@ import textwrap
 
 from thinknet_dsl.check import RULE_DOCS
 from thinknet_dsl.diagnostics import CODES
+from thinknet_dsl.verify.codes import DOCS as VERIFY_DOCS
 
 _FRONT_END_DOCS = {
     "TN001": """
@@ -123,7 +124,7 @@ _FRONT_END_DOCS = {
 def _body(code: str) -> str:
     if code in RULE_DOCS:
         return RULE_DOCS[code].partition("\n")[2].strip()  # the first line repeats the summary
-    return textwrap.dedent(_FRONT_END_DOCS.get(code, "")).strip()
+    return textwrap.dedent(_FRONT_END_DOCS.get(code) or VERIFY_DOCS.get(code, "")).strip()
 
 
 def explain(code: str) -> str:
@@ -140,6 +141,7 @@ _FAMILIES = {
     "TN3": "Structure and recursion",
     "TN4": "Problems",
     "TN5": "Examples and tests",
+    "TN7": "Plan verification (`tnetc verify`)",
 }
 
 
@@ -157,9 +159,6 @@ def markdown() -> str:
         codes = [c for c in sorted(CODES) if c.startswith(prefix)]
         if codes:
             out += [f"## {title}", ""] + [explain(c) for c in codes]
-    others = [c for c in sorted(CODES) if c[:3] not in _FAMILIES]
-    if others:
-        out += ["## Planning and verification", ""] + [explain(c) for c in others]
     return "\n".join(out)
 
 

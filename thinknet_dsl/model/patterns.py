@@ -249,6 +249,21 @@ class Automaton:
         self.nullable_patterns: tuple[int, ...] = tuple(nullable)
 
     @property
+    def start(self) -> int:
+        """The start state (it stands before every position)."""
+        return self._begin
+
+    @property
+    def transitions(self) -> list[dict[str, list[int]]]:
+        """For each state, the next states by word name, earlier positions first (read-only)."""
+        return self._next
+
+    @property
+    def accepting(self) -> frozenset[int]:
+        """The states in which a fitting sequence may end."""
+        return self._final
+
+    @property
     def nullable(self) -> bool:
         """Whether the empty sequence fits."""
         return bool(self.nullable_patterns)

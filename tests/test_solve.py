@@ -1,0 +1,261 @@
+"""`tnetc solve`: reference plans by Fast Downward (flat) and Aries (HTN), checked against the IR's own semantics."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from thinknet_dsl.backends.planning.hierarchy import object_params
+from thinknet_dsl.backends.planning.solve import solve
+from thinknet_dsl.cli import main
+from thinknet_dsl.compiler import compile_file
+from thinknet_dsl.model import ir
+from thinknet_dsl.model.calls import bind_arguments
+from thinknet_dsl.model.patterns import compile_patterns
+
+ROOT = Path(__file__).parent.parent
+ASSEMBLY = ROOT / "examples" / "assembly.tnet"
+CLEAR_TABLE = ROOT / "examples" / "clear_table.tnet"
+
+# A stool of nine parts: more than one PlanAssembly can mount, so the plan must recurse.
+STOOL = f"""
+import "{ASSEMBLY.as_posix()}"
+
+problem stool {{
+  describe "Screw four legs under the seat and push a cap onto each leg."
+  objects {{ seat: part "the seat"  leg: part[4] "a leg"  cap: part[4] "a rubber cap" }}
+  init {{ hand_empty }}
+  goal {{
+    attached(leg[1], seat), attached(leg[2], seat), attached(leg[3], seat), attached(leg[4], seat),
+    attached(cap[1], leg[1]), attached(cap[2], leg[2]), attached(cap[3], leg[3]), attached(cap[4], leg[4]),
+    reported
+  }}
+  task LOAD(object = "a stool", info = "legs first, then the caps")
+}}
+"""
+
+UNREACHABLE = """
+domain d "a goal no action can reach"
+type thing
+predicate ready
+predicate done(t: thing)
+action Prepare { requires not ready effect ready }
+task Work { subtasks Prepare  sequence Prepare }
+manager Work
+problem p { objects { x: thing } goal { ready, done(x) } }
+"""
+
+
+def load(path: Path) -> ir.KnowledgeBase:
+    compilation = compile_file(path)
+    assert not [d for d in compilation.diagnostics if d.is_error], compilation.diagnostics
+    return compilation.kb
+
+
+@pytest.fixture(scope="module")
+def kbs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, ir.KnowledgeBase]:
+    stool = tmp_path_factory.mktemp("stool") / "stool.tnet"
+    stool.write_text(STOOL, encoding="utf-8")
+    return {"assembly": load(ASSEMBLY), "clear_table": load(CLEAR_TABLE), "stool": load(stool)}
+
+
+def run(kb: ir.KnowledgeBase, problem: ir.Problem, steps: list[dict]) -> set[tuple]:
+    """Execute a plan by the IR's semantics (not unified-planning's); the state after it."""
+    objects = problem.instances()
+
+    def fact(atom: ir.Atom, values: dict[str, str]) -> tuple:
+        return (atom.predicate, *(values.get(a.name, a.name) for a in atom.args))
+
+    state = {fact(a, {}) for a in problem.init if not a.negated}
+    for index, step in enumerate(steps):
+        action = kb.actions[step["action"]]
+        values = step["parameters"]
+        assert set(values) == {p.name for p in object_params(action.params)}, (index, step)
+        for param in object_params(action.params):
+            assert kb.is_subtype(objects[values[param.name]].type.name, param.type.name), (index, step)
+        for atom in action.requires:
+            assert (fact(atom, values) in state) != atom.negated, (index, step, str(atom))
+        state -= {fact(a, values) for a in action.effect if a.negated}
+        state |= {fact(a, values) for a in action.effect if not a.negated}
+    return state
+
+
+def assert_reaches_goal(kb: ir.KnowledgeBase, problem: str, plan: dict) -> None:
+    source = kb.problems[problem]
+    state = run(kb, source, plan["subtask_sequence"])
+    for atom in source.goal:
+        assert ((atom.predicate, *(a.name for a in atom.args)) in state) != atom.negated, str(atom)
+
+
+def leaves(node: dict) -> list[dict]:
+    if not node["children"]:
+        return [{"action": node["task"], "parameters": node["parameters"]}]
+    return [leaf for child in node["children"] for leaf in leaves(child)]
+
+
+def assert_valid_tree(kb: ir.KnowledgeBase, node: dict) -> None:
+    """Every inner node is an IR task whose children fit its patterns and bound arguments."""
+    if not node["children"]:
+        assert node["task"] in kb.actions
+        return
+    task = kb.tasks[node["task"]]
+    assert set(node["parameters"]) == {p.name for p in object_params(task.params)}
+    names = [child["task"] for child in node["children"]]
+    match = compile_patterns(task.sequences).match(names)
+    assert match is not None, (task.name, names)
+    for word, child in zip(match.words, node["children"], strict=True):
+        callee = kb.word(word.call.name)
+        for param, value in bind_arguments(callee.name, callee.params, word.call.args).values.items():
+            if isinstance(value, ir.ObjectValue) and value.name in node["parameters"]:
+                assert child["parameters"][param] == node["parameters"][value.name]
+        assert_valid_tree(kb, child)
+
+
+def uses_recursion(node: dict, task: str, inside: bool = False) -> bool:
+    here = node["task"] == task
+    return (here and inside) or any(uses_recursion(c, task, inside or here) for c in node["children"])
+
+
+FLAT = [
+    ("assembly", "solar_car"),
+    ("assembly", "desk_lamp"),
+    ("clear_table", "after_dinner"),
+    ("clear_table", "lunch_for_one"),
+]
+HTN = [("assembly", "desk_lamp"), ("stool", "stool"), ("clear_table", "after_dinner"), ("clear_table", "lunch_for_one")]
+RECURSIVE = {"stool": "PlanAssembly", "after_dinner": "UnstackBowls"}  # a task the plan must nest in itself
+
+
+@pytest.mark.parametrize(("kb_name", "problem"), FLAT)
+def test_fast_downward_plans_reach_the_goal(kbs: dict, kb_name: str, problem: str) -> None:
+    kb = kbs[kb_name]
+    plan, diagnostics = solve(kb, problem)
+    assert (plan["planner"], plan["problem"], diagnostics) == ("fast-downward", problem, [])
+    assert "tree" not in plan
+    assert_reaches_goal(kb, problem, plan)
+
+
+@pytest.mark.parametrize(("kb_name", "problem"), HTN)
+def test_aries_plans_decompose_the_top_task(kbs: dict, kb_name: str, problem: str) -> None:
+    kb = kbs[kb_name]
+    plan, _ = solve(kb, problem, hierarchical=True, timeout=120)
+    assert plan["planner"] == "aries"
+    assert_reaches_goal(kb, problem, plan)
+    tree = plan["tree"]
+    top = kb.problems[problem].start.name
+    assert tree["task"] == top
+    assert_valid_tree(kb, tree)
+    assert leaves(tree) == plan["subtask_sequence"]
+    if problem in RECURSIVE:
+        assert uses_recursion(tree, RECURSIVE[problem])
+
+
+@pytest.mark.parametrize("planner", ["fast-downward-opt", "aries"])
+def test_any_installed_planner_can_be_named(kbs: dict, planner: str) -> None:
+    plan, _ = solve(kbs["assembly"], "desk_lamp", planner=planner)
+    assert plan["planner"] == planner
+    assert_reaches_goal(kbs["assembly"], "desk_lamp", plan)
+
+
+# ----------------------------------------------------------------------------- the command
+
+
+def invoke(*args: str) -> tuple[int, str, str]:
+    result = CliRunner().invoke(main, ["solve", *args, "--no-cache"])
+    return result.exit_code, result.stdout, result.stderr
+
+
+def test_cli_writes_the_plan_file(tmp_path: Path) -> None:
+    out = tmp_path / "plan.json"
+    code, _, err = invoke(str(ASSEMBLY), "--problem", "desk_lamp", "--hierarchical", "-o", str(out))
+    assert code == 0, err
+    plan = json.loads(out.read_text(encoding="utf-8"))
+    assert set(plan) == {"problem", "planner", "subtask_sequence", "tree"}
+    assert f"{len(plan['subtask_sequence'])} step(s)" in err
+
+
+def test_no_files_are_left_in_the_temporary_directory(tmp_path: Path) -> None:
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    env = {**os.environ, "TMPDIR": str(scratch), "TNETC_NO_CACHE": "1"}
+    cli = [sys.executable, "-m", "thinknet_dsl.cli"]
+    subprocess.run([*cli, "check", str(ASSEMBLY)], env=env, capture_output=True, check=True)
+    before = set(os.listdir(scratch))  # lark keeps its grammar cache there: not ours, and made once
+    for mode in ("--hierarchical", "--flat"):
+        done = subprocess.run(
+            [*cli, "solve", str(ASSEMBLY), "--problem", "desk_lamp", mode],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert done.returncode == 0, done.stderr
+        assert json.loads(done.stdout)["subtask_sequence"]  # stdout is the plan alone: no credits banner
+        assert set(os.listdir(scratch)) == before
+    # the trap is real: Aries left alone writes its log there
+    probe = """
+from unified_planning.shortcuts import *
+from unified_planning.model.htn import HierarchicalProblem, Method, Task
+get_environment().credits_stream = None
+problem = HierarchicalProblem("p")
+task = Task("t")
+problem.add_task(task)
+method = Method("m")
+method.set_task(task)
+problem.add_method(method)
+problem.task_network.add_subtask(task)
+with OneshotPlanner(name="aries") as planner:
+    print(planner.solve(problem).status)
+"""
+    subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, check=True)
+    assert [name for name in set(os.listdir(scratch)) - before if name.startswith("aries-")]
+
+
+def test_timeout_gives_a_clear_message() -> None:
+    start = time.monotonic()
+    code, _, err = invoke(str(ASSEMBLY), "--problem", "solar_car", "--hierarchical", "--timeout", "1")
+    assert code == 1
+    assert "`aries` found no plan for `solar_car` within 1 s (raise --timeout)" in err
+    assert time.monotonic() - start < 30
+
+
+def test_unreachable_goal_gives_a_clear_message(tmp_path: Path) -> None:
+    path = tmp_path / "unreachable.tnet"
+    path.write_text(UNREACHABLE, encoding="utf-8")
+    code, out, err = invoke(str(path), "--problem", "p")
+    assert (code, out) == (1, "")
+    assert "`p` has no plan" in err and "Traceback" not in err
+    code, _, err = invoke(str(path), "--problem", "p", "--hierarchical", "--depth", "3")
+    assert code == 1 and "within depth 3 (raise --depth)" in err
+
+
+def test_depth_bound_is_passed_to_aries() -> None:
+    code, _, err = invoke(str(ASSEMBLY), "--problem", "desk_lamp", "--hierarchical", "--depth", "1")
+    assert code == 1 and "`aries` found no plan for `desk_lamp` within depth 1" in err
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--planner", "fast-downwrd"], "no installed planner `fast-downwrd`; did you mean `fast-downward`?"),
+        (["--planner", "fast-downward", "--hierarchical"], "`fast-downward` cannot read a task hierarchy"),
+        (["--depth", "3"], "--depth bounds the search of aries only, not of `fast-downward`"),
+        (["--planner", "sequential_plan_validator"], "no installed planner `sequential_plan_validator`"),
+    ],
+)
+def test_planner_choice_errors_are_usage_errors(args: list[str], message: str) -> None:
+    code, out, err = invoke(str(ASSEMBLY), "--problem", "desk_lamp", *args)
+    assert (code, out) == (2, "")
+    assert message in err
+
+
+def test_unknown_problem_suggests_one() -> None:
+    code, _, err = invoke(str(ASSEMBLY), "--problem", "desk_lam")
+    assert code == 2 and "did you mean `desk_lamp`?" in err

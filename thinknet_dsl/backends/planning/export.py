@@ -1,0 +1,86 @@
+"""PDDL and HDDL files written by unified-planning's `PDDLWriter`, with the map of their names.
+
+One domain file for the knowledge base (`assembly.domain.pddl`), one problem file per problem
+(`solar_car.problem.pddl`), and `assembly.names.pddl.json` (`.hddl` and `assembly.names.hddl.json`
+for the hierarchical export): every PDDL identifier, found through the writer's own `get_pddl_name`, with
+the IR name and `.tnet` span it stands for. The writer names every problem after its domain; the
+problem files are renamed after their problem (`(define (problem solar_car) ...`).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+from thinknet_dsl.backends.planning.build import Planning, planning_problems
+from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.model import ir
+
+
+def _entry(writer: Any, planning: Planning, item: Any, params: list[Any] | None = None) -> tuple[str, dict]:
+    found = planning.names.origins[item.name].to_json()
+    if params is not None:
+        found["parameters"] = {writer.get_pddl_name(p): p.name for p in params}
+    return writer.get_pddl_name(item), found
+
+
+def domain_names(writer: Any, planning: Planning) -> dict[str, dict]:
+    """Each PDDL name of the written domain: its kind, IR name and span (and parameters)."""
+    problem = planning.problem
+    entries = [_entry(writer, planning, t) for t in problem.user_types]
+    entries += [_entry(writer, planning, f, f.signature) for f in problem.fluents]
+    entries += [_entry(writer, planning, a, a.parameters) for a in problem.actions]
+    if planning.hierarchy:
+        entries += [_entry(writer, planning, t, t.parameters) for t in problem.tasks]
+        entries += [_entry(writer, planning, m, m.parameters) for m in problem.methods]
+    return dict(entries)
+
+
+_PROBLEM_HEADER = re.compile(r"\(define \(problem [^)\s]+\)")
+_DOMAIN_HEADER = re.compile(r"\(define \(domain ([^)\s]+)\)")
+
+
+def export(
+    kb: ir.KnowledgeBase, out: Path, *, hierarchical: bool, problem: str | None = None
+) -> tuple[list[Path], list[Diagnostic]]:
+    """Write the domain, the problem files (all, or only `problem`) and the name map to `out`."""
+    from unified_planning.io import PDDLWriter
+
+    ext = "hddl" if hierarchical else "pddl"
+    domain, plannings = planning_problems(
+        kb, hierarchical=hierarchical, problems=None if problem is None else [problem]
+    )
+    diagnostics = list(domain.diagnostics)
+    out.mkdir(parents=True, exist_ok=True)
+    domain_file = out / f"{kb.domain.name}.domain.{ext}"
+    written = [domain_file]
+    problems: dict[str, dict] = {}
+    first = next(iter(plannings.values()), None) or domain.problem(None)
+    first_writer = PDDLWriter(first.problem)
+    domain_text = first_writer.get_domain()
+    domain_file.write_text(domain_text, encoding="utf-8")
+    for name, planning in plannings.items():
+        writer = first_writer if planning is first else PDDLWriter(planning.problem)
+        path = out / f"{name}.problem.{ext}"
+        text = _PROBLEM_HEADER.sub(f"(define (problem {name.lower()})", writer.get_problem(), count=1)
+        path.write_text(text, encoding="utf-8")
+        written.append(path)
+        diagnostics += planning.diagnostics
+        problems[name] = {
+            "pddl": name.lower(),
+            "file": path.name,
+            "span": str(kb.problems[name].span) if kb.problems[name].span else None,
+            "objects": dict(_entry(writer, planning, o) for o in planning.problem.all_objects),
+        }
+    names = {
+        "target": ext,
+        "domain": {"pddl": _DOMAIN_HEADER.match(domain_text)[1], "name": kb.domain.name},
+        "domain_file": domain_file.name,
+        "names": domain_names(first_writer, first),
+        "problems": problems,
+    }
+    names_file = out / f"{kb.domain.name}.names.{ext}.json"
+    names_file.write_text(json.dumps(names, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    return [*written, names_file], diagnostics

@@ -1,0 +1,195 @@
+"""Reference plans from unified-planning's engines, in the paper's output format.
+
+`solve` builds the flat or hierarchical problem, runs one installed one-shot planner (Fast
+Downward for flat problems, Aries for hierarchical ones, unless another is named) within a time
+limit, and maps the plan back to IR names: `{"subtask_sequence": [{"action", "parameters"}],
+"planner", "problem"}`, plus for hierarchical plans `"tree"`, the decomposition over IR task words
+only (auxiliary tasks are flattened into their parent). Only object-typed parameters appear: the
+others are the LLM's.
+
+Traps handled here: the credits banner engines print (silenced); Aries's log file, which it
+writes into the system temporary directory on every call unless given a stream (it gets one in
+a private directory, removed afterwards); engines that cannot read the task hierarchy (refused
+for hierarchical problems instead of silently planning without it).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from thinknet_dsl.backends.errors import BackendError
+from thinknet_dsl.backends.planning.build import Planning, planning_problem
+from thinknet_dsl.diagnostics import Diagnostic, did_you_mean
+from thinknet_dsl.model import ir
+
+DEFAULT_TIMEOUT = 60.0
+"""Seconds a planner may search unless told otherwise."""
+DEFAULT_PLANNERS = {False: "fast-downward", True: "aries"}
+DEPTH_OPTIONS = {"aries": "max-depth"}
+"""The engine option that bounds the decomposition depth, per engine that has one."""
+
+
+class PlanningError(BackendError):
+    """No plan: the problem is unsolvable, the time ran out, or the engine failed."""
+
+
+class PlannerChoiceError(PlanningError):
+    """The planner asked for is not installed, or cannot solve this kind of problem."""
+
+
+def _factory() -> Any:
+    from unified_planning.shortcuts import get_environment
+
+    environment = get_environment()
+    environment.credits_stream = None
+    return environment.factory
+
+
+def planners(hierarchical: bool) -> list[str]:
+    """The installed one-shot planners that can solve flat (or hierarchical) problems."""
+    factory = _factory()
+    found = []
+    for name in factory.engines:
+        engine = factory.engine(name)
+        kind = engine.supported_kind()
+        if engine.is_oneshot_planner() and (kind.has_hierarchical() if hierarchical else kind.has_action_based()):
+            found.append(name)
+    return found
+
+
+def _choose(name: str | None, hierarchical: bool, problem_kind: Any) -> str:
+    """The name of the engine to run, refusing one that is unknown or cannot solve this kind of problem."""
+    factory = _factory()
+    fitting = planners(hierarchical)
+    kind = "hierarchical" if hierarchical else "flat"
+    name = name or DEFAULT_PLANNERS[hierarchical]
+    if name not in factory.engines or not factory.engine(name).is_oneshot_planner():
+        hint = did_you_mean(name, fitting)
+        listed = ", ".join(fitting) or "none (pip install 'thinknet-dsl[planners]')"
+        raise PlannerChoiceError(f"no installed planner `{name}`; " + (hint or f"{kind} planners installed: {listed}"))
+    engine = factory.engine(name)
+    if hierarchical and not engine.supported_kind().has_hierarchical():
+        raise PlannerChoiceError(
+            f"`{name}` cannot read a task hierarchy and would plan without it; "
+            f"hierarchical planners installed: {', '.join(fitting) or 'none'} (or solve with --flat)"
+        )
+    if not engine.supports(problem_kind):
+        missing = sorted(set(problem_kind.features) - set(engine.supported_kind().features))
+        raise PlannerChoiceError(f"`{name}` cannot solve this problem: it lacks {', '.join(missing).lower()}")
+    return name
+
+
+def _object(value: Any, planning: Planning) -> str:
+    return planning.names.origins[value.object().name].name
+
+
+def _parameters(params: Iterable[Any], values: Iterable[Any], planning: Planning) -> dict[str, str]:
+    return {param.name: _object(value, planning) for param, value in zip(params, values, strict=True)}
+
+
+def _step(instance: Any, planning: Planning) -> dict:
+    action = instance.action
+    return {
+        "action": planning.names.origins[action.name].name,
+        "parameters": _parameters(action.parameters, instance.actual_parameters, planning),
+    }
+
+
+def _ordered(decomposition: Any, network: Any) -> list[Any]:
+    """A decomposition's instances in the order of the network's subtasks."""
+    order = network.total_order() or [subtask.identifier for subtask in network.subtasks]
+    return [decomposition.subtasks[ident] for ident in order if ident in decomposition.subtasks]
+
+
+def _nodes(decomposition: Any, network: Any, planning: Planning) -> list[dict]:
+    """The tree nodes of a decomposition; an auxiliary task's children take its place."""
+    from unified_planning.plans import ActionInstance
+
+    nodes = []
+    for instance in _ordered(decomposition, network):
+        if isinstance(instance, ActionInstance):
+            step = _step(instance, planning)
+            nodes.append({"task": step["action"], "parameters": step["parameters"], "children": []})
+            continue
+        method = instance.method
+        children = _nodes(instance.decomposition, method, planning)
+        origin = planning.names.origins[method.achieved_task.task.name]
+        if origin.auxiliary:
+            nodes.extend(children)
+            continue
+        values = dict(zip((p.name for p in method.parameters), instance.parameters, strict=True))
+        task_params = method.achieved_task.parameters
+        nodes.append(
+            {
+                "task": origin.name,
+                "parameters": {p.name: _object(values[p.name], planning) for p in task_params},
+                "children": children,
+            }
+        )
+    return nodes
+
+
+def _failure(status: str, name: str, problem: str, timeout: float, depth: int | None, log: str) -> PlanningError:
+    """The message for a run without a plan; `status` is the result's, or the engine's exception."""
+    if status == "TIMEOUT":
+        return PlanningError(f"`{name}` found no plan for `{problem}` within {timeout:g} s (raise --timeout)")
+    if status == "UNSOLVABLE_PROVEN":
+        return PlanningError(f"`{problem}` has no plan: `{name}` proved that no plan reaches its goal")
+    if status == "UNSOLVABLE_INCOMPLETELY":
+        if depth is not None:
+            return PlanningError(f"`{name}` found no plan for `{problem}` within depth {depth} (raise --depth)")
+        return PlanningError(f"`{name}` found no plan for `{problem}` (it cannot prove that none exists)")
+    lines = [line for line in log.splitlines() if line.strip() and not line.startswith(" ")]  # no backtraces
+    tail = "\n".join(lines[-8:])
+    return PlanningError(f"`{name}` failed on `{problem}` ({status})" + (f"; its log ends:\n{tail}" if tail else ""))
+
+
+def solve(
+    kb: ir.KnowledgeBase,
+    problem: str,
+    *,
+    hierarchical: bool = False,
+    planner: str | None = None,
+    timeout: float = DEFAULT_TIMEOUT,
+    depth: int | None = None,
+) -> tuple[dict, list[Diagnostic]]:
+    """A reference plan for `problem` in the paper's output format and the export's diagnostics.
+
+    Raises `PlannerChoiceError` for a planner that is not installed or does not fit, `PlanningError`
+    when there is no plan (unsolvable, out of time or depth, the engine failed)."""
+    from unified_planning.shortcuts import OneshotPlanner
+
+    planning = planning_problem(kb, problem, hierarchical=hierarchical)
+    name = _choose(planner, hierarchical, planning.problem.kind)
+    params = {}
+    if depth is not None:
+        if name not in DEPTH_OPTIONS:
+            raise PlannerChoiceError(f"--depth bounds the search of {', '.join(DEPTH_OPTIONS)} only, not of `{name}`")
+        params[DEPTH_OPTIONS[name]] = str(depth)
+    result, crash = None, None
+    with tempfile.TemporaryDirectory(prefix="tnetc-solve-") as scratch:
+        log_path = Path(scratch) / "planner.log"
+        with log_path.open("w", encoding="utf-8") as log:
+            try:
+                with OneshotPlanner(name=name, params=params) as running:
+                    result = running.solve(planning.problem, timeout=timeout, output_stream=log)
+            except Exception as error:  # the boundary to a foreign engine: any failure is its failure
+                crash = f"{type(error).__name__}: {' '.join(str(error).split())[:200]}"
+        log_text = log_path.read_text(encoding="utf-8", errors="replace")
+    if result is None or result.plan is None:
+        status = crash or result.status.name
+        raise _failure(status, name, problem, timeout, depth, log_text)
+    steps = result.plan.action_plan.actions if hierarchical else result.plan.actions
+    found: dict[str, Any] = {
+        "problem": problem,
+        "planner": name,
+        "subtask_sequence": [_step(step, planning) for step in steps],
+    }
+    if hierarchical:
+        network = planning.problem.task_network
+        roots = _nodes(result.plan.decomposition, network, planning)
+        found["tree"] = roots[0] if roots else None  # the network has one task, or none
+    return found, planning.diagnostics

@@ -1,0 +1,598 @@
+"""The knowledge base read as a grammar: checking task trees, and explaining flat plans by parsing.
+
+Tasks are nonterminals, each task's `sequence` patterns its productions — regular right-hand
+sides, one position automaton per task (`compile_patterns`) — and actions the terminals. Object
+parameters are attributes: a pattern word `PickPart(part)` says that the child's `part` equals
+its parent's `part`.
+
+- `check_tree` checks a task tree node by node: the children's words fit the task's patterns,
+  the arguments bound in the pattern equal the parent's values, signatures and objects are
+  right, leaves are actions and inner nodes tasks.
+- `explain_sequence` decides whether some decomposition of a task yields exactly a flat action
+  sequence, and returns one: an Earley parser for regular-right-part grammars whose items are
+  (task, automaton state, origin, bindings of the task's object parameters). Bindings are
+  unified bottom-up as items complete (an equality binds a child's parameter to its parent's,
+  so a parameter no leaf determines is free and never conflicts); text parameters are unknown
+  in a flat plan and unify with anything. Nullable tasks are advanced over at prediction time
+  (Aycock and Horspool), so empty and unit cycles terminate; the moves tried are counted against a cap.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from functools import cached_property
+
+from thinknet_dsl.diagnostics import did_you_mean
+from thinknet_dsl.model import ir, patterns
+from thinknet_dsl.model.calls import bind_arguments, plain_value
+from thinknet_dsl.verify.findings import Finding, Where
+from thinknet_dsl.verify.objects import Bound, Objects, bind_call, is_object_type
+from thinknet_dsl.verify.plan import JSON, Node, Step, quote, show_value
+
+MAX_WORK = 20_000_000
+"""The most parser moves `parse_sequence` tries (some seconds) before giving up with `DecompositionLimit`."""
+
+
+class DecompositionLimit(ValueError):
+    """The decomposition search would exceed its cap (or a task's patterns are too large)."""
+
+
+# ----------------------------------------------------------------------------- the grammar
+
+Env = tuple[JSON, ...]  # a task word's object parameters, in declaration order; None: not known yet
+
+
+@dataclass(frozen=True)
+class Binding:
+    """How a pattern word binds one parameter of its callee: to a parent parameter or a literal."""
+
+    param: str
+    parent: str | None
+    literal: JSON = None
+
+
+Move = tuple[int, tuple[tuple[int, int], ...], tuple[tuple[int, JSON], ...]]  # position, links, literals
+
+
+@dataclass(frozen=True)
+class Table:
+    """One task's automaton as states and transitions, with each position's bindings."""
+
+    task: ir.Task
+    automaton: patterns.Automaton
+    begin: int
+    next: Sequence[Mapping[str, Sequence[int]]]
+    final: frozenset[int]
+    bindings: tuple[tuple[Binding, ...], ...]
+    """Per position: the bindings its word writes."""
+    links: tuple[tuple[tuple[int, int], ...], ...]
+    """Per position: (callee slot, task slot) for object parameters bound to the task's."""
+    moves: tuple[dict[str, tuple[Move, ...]], ...]
+    """Per state: for each word, the positions it reaches, with their links and their literals
+    ((callee slot, value) for object parameters bound to a literal)."""
+
+
+def slots(kb: ir.KnowledgeBase, word: ir.TaskWord) -> tuple[str, ...]:
+    """A word's object parameters: the attributes the grammar unifies."""
+    return tuple(p.name for p in word.params if is_object_type(kb, p.type))
+
+
+def _bindings(kb: ir.KnowledgeBase, word: ir.Word) -> tuple[Binding, ...]:
+    callee = kb.word(word.call.name)
+    if callee is None:
+        return ()
+    values = bind_arguments(callee.name, callee.params, word.call.args).values
+    return tuple(
+        Binding(name, value.name, None) if isinstance(value, ir.ObjectValue) else Binding(name, None, value.value)
+        for name, value in values.items()
+        if not (isinstance(value, ir.ObjectValue) and value.name == ir.UNBOUND)
+    )
+
+
+class Grammar:
+    """A knowledge base's tasks as productions, each task's table built on first use."""
+
+    def __init__(self, kb: ir.KnowledgeBase) -> None:
+        self.kb = kb
+        self._tables: dict[str, Table] = {}
+        self._slots: dict[str, tuple[str, ...]] = {}
+
+    def slots(self, name: str) -> tuple[str, ...]:
+        if name not in self._slots:
+            word = self.kb.word(name)
+            self._slots[name] = slots(self.kb, word) if word else ()
+        return self._slots[name]
+
+    def table(self, name: str) -> Table:
+        """The table of task `name`; raises `DecompositionLimit` if its patterns are too large."""
+        if name not in self._tables:
+            task = self.kb.tasks[name]
+            try:
+                automaton = patterns.compile_patterns(task.sequences)
+            except patterns.PatternTooLarge as error:
+                raise DecompositionLimit(f"the patterns of `{name}` are too large: {error}") from error
+            # The automaton keeps its transition table private; the parser needs it state by state.
+            table, begin, final = automaton.transitions, automaton.start, automaton.accepting
+            bindings = tuple(_bindings(self.kb, position.word) for position in automaton.positions)
+            own = {slot: i for i, slot in enumerate(self.slots(name))}
+            links, literals = [], []
+            for position, found in zip(automaton.positions, bindings, strict=True):
+                callee = {slot: i for i, slot in enumerate(self.slots(position.name))}
+                links.append(
+                    tuple((callee[b.param], own[b.parent]) for b in found if b.param in callee and b.parent in own)
+                )
+                literals.append(
+                    tuple((callee[b.param], b.literal) for b in found if b.param in callee and b.parent is None)
+                )
+            moves = tuple(
+                {word: tuple((q, links[q], literals[q]) for q in targets) for word, targets in row.items()}
+                for row in table
+            )
+            self._tables[name] = Table(task, automaton, begin, table, final, bindings, tuple(links), moves)
+        return self._tables[name]
+
+    @cached_property
+    def nullable(self) -> dict[str, tuple[tuple[str, int], ...]]:
+        """Tasks that can expand to nothing, each with the (word, position) children of one way to.
+
+        A fixpoint: a task is nullable once some path of its automaton from the start to a final
+        state passes only tasks already known to be nullable; so every path found is finite."""
+        found: dict[str, tuple[tuple[str, int], ...]] = {}
+        changed = True
+        while changed:
+            changed = False
+            for name in self.kb.tasks:
+                if name not in found and (path := self._empty_path(name, found)) is not None:
+                    found[name] = path
+                    changed = True
+        return found
+
+    def _empty_path(self, name: str, nullable: Mapping[str, object]) -> tuple[tuple[str, int], ...] | None:
+        table = self.table(name)
+        came: dict[int, tuple[int, str] | None] = {table.begin: None}
+        todo = [table.begin]
+        while todo:
+            state = todo.pop()
+            if state in table.final:
+                path = []
+                while (back := came[state]) is not None:
+                    path.append((back[1], state))
+                    state = back[0]
+                return tuple(reversed(path))
+            for symbol, targets in table.next[state].items():
+                if symbol in nullable:
+                    for target in targets:
+                        if target not in came:
+                            came[target] = (state, symbol)
+                            todo.append(target)
+        return None
+
+
+def _agree(env: Env, other: Env) -> bool:
+    return all(a is None or b is None or a == b for a, b in zip(env, other, strict=True))
+
+
+def merge(env: Env, child: Env, links: Sequence[tuple[int, int]], literals: Sequence[tuple[int, JSON]]) -> Env | None:
+    """`env` with what a completed child determines, or None if the two disagree."""
+    for slot, value in literals:
+        if child[slot] is not None and child[slot] != value:
+            return None
+    out: list[JSON] | None = None
+    for slot, target in links:
+        value = child[slot]
+        if value is None:
+            continue
+        current = env[target] if out is None else out[target]
+        if current is None:
+            out = out or list(env)
+            out[target] = value
+        elif current != value:
+            return None
+    return env if out is None else tuple(out)
+
+
+# ----------------------------------------------------------------------------- checking a tree
+
+
+def _same(a: JSON, b: JSON) -> bool:
+    """Equal values; texts compare with their whitespace collapsed (an LLM re-wraps lines)."""
+    if isinstance(a, str) and isinstance(b, str):
+        return a.split() == b.split()
+    return a == b
+
+
+def node_where(path: str) -> Where:
+    return Where(f"node `{path}`", node=path)
+
+
+def _pattern_span(task: ir.Task) -> ir.Span | None:
+    return task.sequences[0].span if len(task.sequences) == 1 else task.span
+
+
+class _TreeChecker:
+    def __init__(self, grammar: Grammar, objects: Objects) -> None:
+        self.grammar, self.objects = grammar, objects
+        self.findings: list[Finding] = []
+
+    def bind(self, node: Node, path: str, report: bool) -> Bound:
+        """The node's parameters checked against its word; its findings kept when `report`."""
+        word = self.grammar.kb.word(node.name)
+        if word is None:
+            if report:
+                help = did_you_mean(node.name, [*self.grammar.kb.tasks, *self.grammar.kb.actions])
+                self.findings.append(node_where(path).finding("TN702", f"`{node.name}` names no task word", None, help))
+            return Bound()
+        bound = bind_call(self.objects, word, node.parameters, node_where(path))
+        if report:
+            self.findings += bound.findings
+        return bound
+
+    def conflicts(self, parent: Bound, child: Bound, found: Sequence[Binding]) -> list[tuple[Binding, JSON, JSON]]:
+        """The bindings a child breaks: (binding, the value it requires, the child's value)."""
+        out = []
+        for b in found:
+            if b.param not in child.values:
+                continue
+            wanted = b.literal if b.parent is None else parent.values.get(b.parent)
+            if (b.parent is None or b.parent in parent.values) and not _same(wanted, child.values[b.param]):
+                out.append((b, wanted, child.values[b.param]))
+        return out
+
+    def children(self, node: Node, path: str, bound: Bound, kids: Sequence[tuple[str, Bound]]) -> None:
+        kb, where = self.grammar.kb, node_where(path)
+        word = kb.word(node.name)
+        if isinstance(word, ir.Action):
+            if node.children:
+                message = f"`{node.name}` is an action: it has no subtasks, but the node has {len(node.children)}"
+                self.findings.append(where.finding("TN706", message, word.span, "only a task is decomposed"))
+            return
+        if word is None:
+            return
+        table = self.grammar.table(word.name)
+        names = [child.name for child in node.children]
+        mismatch = table.automaton.explain(names)
+        if mismatch is not None:
+            help = "the children must spell one of the task's `sequence` patterns"
+            self.findings.append(
+                where.finding("TN706", f"children do not fit `{word.name}`: {mismatch}", _pattern_span(word), help)
+            )
+            return
+
+        def agree(index: int, position: int) -> bool:
+            return not self.conflicts(bound, kids[index][1], table.bindings[position])
+
+        if _align(table, names, agree):
+            return
+        match = table.automaton.match(names)
+        assert match is not None
+        for (child_path, child), pattern_word in zip(kids, match.words, strict=True):
+            for b, wanted, value in self.conflicts(bound, child, _bindings(kb, pattern_word)):
+                source = f"the parent's `{b.parent}`" if b.parent else "the literal"
+                message = (
+                    f"`{b.param}` is {quote(value)}, but the pattern word `{pattern_word.call.name}(...)` of "
+                    f"`{word.name}` binds it to {source} ({quote(wanted)})"
+                )
+                help = f"use {quote(wanted)}, or write `_` in the pattern to let the planner choose"
+                self.findings.append(node_where(child_path).finding("TN709", message, pattern_word.span, help))
+
+    def root(self, node: Node, path: str, bound: Bound) -> None:
+        """A root that is the problem's own `task` line must carry its object arguments."""
+        problem = self.objects.problem
+        given = start_values(self.grammar.kb, problem, node.name)
+        for name in self.grammar.slots(node.name):
+            if name in given and name in bound.values and not _same(given[name], bound.values[name]):
+                wanted, value = quote(given[name]), quote(bound.values[name])
+                message = f"`{name}` is {value}, but the `task` line of problem `{problem.name}` gives {wanted}"
+                assert problem.start is not None
+                self.findings.append(node_where(path).finding("TN709", message, problem.start.span, f"use {wanted}"))
+
+
+def start_values(kb: ir.KnowledgeBase, problem: ir.Problem, task: str) -> dict[str, JSON]:
+    """The arguments the problem's `task` line gives `task` (none if the line calls another word)."""
+    start, word = problem.start, kb.word(task)
+    if start is None or word is None or start.name != task:
+        return {}
+    return {name: plain_value(value) for name, value in bind_arguments(task, word.params, start.args).values.items()}
+
+
+def _align(table: Table, names: Sequence[str], allowed: Callable[[int, int], bool]) -> bool:
+    """Whether `names` fit the table using, for each step, only positions `allowed` for it."""
+    current = {table.begin}
+    for index, name in enumerate(names):
+        current = {q for p in current for q in table.next[p].get(name, ()) if allowed(index, q)}
+        if not current:
+            return False
+    return bool(current & table.final)
+
+
+def node_paths(roots: Sequence[Node], forest: bool) -> list[tuple[Node, str, int]]:
+    """Every node in pre-order with its path (`LOAD/4:PlanAssembly/1:AssembleParts`) and its parent's index."""
+    out: list[tuple[Node, str, int]] = []
+    stack = [(root, f"{i}:{root.name}" if forest else root.name, -1) for i, root in reversed(list(enumerate(roots, 1)))]
+    while stack:
+        node, path, parent = stack.pop()
+        index = len(out)
+        out.append((node, path, parent))
+        stack.extend(
+            (child, f"{path}/{i}:{child.name}", index) for i, child in reversed(list(enumerate(node.children, 1)))
+        )
+    return out
+
+
+def check_tree(
+    kb: ir.KnowledgeBase,
+    roots: Sequence[Node],
+    problem: ir.Problem,
+    forest: bool = False,
+    grammar: Grammar | None = None,
+    *,
+    leaves: bool = True,
+) -> list[Finding]:
+    """Every finding about a task tree, each naming its node by path and the `.tnet` span involved.
+
+    `forest` names the roots by number; `leaves=False` leaves the leaves' signatures unchecked
+    (for when the same leaves are checked as the steps of the plan)."""
+    checker = _TreeChecker(grammar or Grammar(kb), Objects(kb, problem))
+    nodes = node_paths(roots, forest or len(roots) > 1)
+    bound = [
+        checker.bind(node, path, leaves or bool(node.children) or node.name in kb.tasks) for node, path, _ in nodes
+    ]
+    kids: dict[int, list[tuple[str, Bound]]] = {}
+    for index, (_, path, parent) in enumerate(nodes):
+        kids.setdefault(parent, []).append((path, bound[index]))
+    for index, (node, path, parent) in enumerate(nodes):
+        if parent < 0 and len(roots) == 1 and not forest:
+            checker.root(node, path, bound[index])
+        checker.children(node, path, bound[index], kids.get(index, []))
+    return checker.findings
+
+
+# ----------------------------------------------------------------------------- explaining a sequence
+
+Key = tuple[str, int, int, Env]  # task, state, origin, bindings
+# A back pointer: the item before, its set, the position reached, and the child it consumed:
+# ("leaf", step index) | ("item", key, set) | ("empty", task).
+Back = tuple[Key, int, int, tuple]
+Waiting = tuple[Key, tuple[Move, ...]]  # an item waiting on a word, and the moves that word allows it
+
+
+@dataclass(frozen=True)
+class Parse:
+    """What the parser found: a tree, or how far some decomposition of `top` fits."""
+
+    top: str
+    steps: int
+    tree: Node | None
+    fitted: int
+    """The longest prefix of the steps that some decomposition of `top` can start with."""
+    expected: Mapping[str, tuple[str, ...]]
+    """The actions some decomposition allows after that prefix, each with the tasks whose patterns want it."""
+    items: int
+    """How many items the chart holds."""
+    work: int
+    """How many moves the parser tried (what `limit` caps)."""
+
+
+class _Earley:
+    """The chart parser; `work` counts the moves it tries, against `limit`."""
+
+    def __init__(self, grammar: Grammar, objects: Objects, limit: int) -> None:
+        self.grammar, self.objects, self.limit = grammar, objects, limit
+        self.kb = grammar.kb
+        self.nullable = grammar.nullable
+        self.tables: dict[str, Table] = {}
+        self.empty: dict[str, Env] = {}
+        self.charts: list[dict[Key, Back | None]] = []
+        self.waiting: list[dict[str, list[Waiting]]] = []
+        self.work = 0
+
+    def table(self, task: str) -> Table:
+        if task not in self.tables:
+            self.tables[task] = self.grammar.table(task)
+            self.empty[task] = (None,) * len(self.grammar.slots(task))
+        return self.tables[task]
+
+    def advance(
+        self, parents: Sequence[Waiting], at: int, child: Env, back: tuple, chart: int, agenda: list[Key] | None
+    ) -> None:
+        """Move each parent (in set `at`) over the symbol it waits on, whose bindings are `child`, into set `chart`."""
+        self.work += len(parents)
+        if self.work > self.limit:
+            raise DecompositionLimit(f"explaining the plan needs more than {self.limit} parser moves")
+        target = self.charts[chart]
+        for key, moves in parents:
+            task, _, origin, env = key
+            for q, links, literals in moves:
+                merged = merge(env, child, links, literals) if links or literals else env
+                if merged is not None and (item := (task, q, origin, merged)) not in target:
+                    target[item] = (key, at, q, back)
+                    if agenda is not None:
+                        agenda.append(item)
+
+    def close(self, j: int) -> None:
+        """Predict and complete within set `j` until nothing new appears."""
+        chart, waiting, tasks = self.charts[j], self.waiting[j], self.kb.tasks
+        agenda = list(chart)
+        completed: set[tuple[str, int, Env]] = set()
+        for key in agenda:  # the agenda grows while it is walked
+            task, state, origin, env = key
+            table = self.tables[task]
+            # A completion depends on the task, origin and bindings only, not on which final state;
+            # one with origin j is empty, and the nullable shortcut below has made it already.
+            if state in table.final and origin != j and (task, origin, env) not in completed:
+                completed.add((task, origin, env))
+                self.advance(self.waiting[origin].get(task, ()), origin, env, ("item", key, j), j, agenda)
+            for symbol, moves in table.moves[state].items():
+                waiting.setdefault(symbol, []).append((key, moves))
+                if symbol in tasks:
+                    predicted = (symbol, self.table(symbol).begin, j, self.empty[symbol])
+                    if predicted not in chart:
+                        chart[predicted] = None
+                        agenda.append(predicted)
+                    if symbol in self.nullable:
+                        self.advance([(key, moves)], j, self.empty[symbol], ("empty", symbol), j, agenda)
+
+    def step_env(self, step: Step) -> Env:
+        values = []
+        for name in self.grammar.slots(step.action):
+            value = step.parameters.get(name)
+            if isinstance(value, str):
+                found = self.objects.lookup(value).objects
+                value = found[0] if len(found) == 1 else value
+            elif value is not None and not isinstance(value, int | float | bool):
+                value = show_value(value)  # an unhashable value; it fits no object anyway
+            values.append(value)
+        return tuple(values)
+
+    def run(self, top: str, start: Env, steps: Sequence[Step]) -> Parse:
+        n = len(steps)
+        self.charts = [{} for _ in range(n + 1)]
+        self.waiting = [{} for _ in range(n + 1)]
+        self.charts[0][(top, self.table(top).begin, 0, start)] = None
+        fitted = 0
+        for j in range(n + 1):
+            if not self.charts[j]:
+                break
+            fitted = j
+            self.close(j)
+            if j < n and steps[j].action in self.kb.actions:
+                parents = self.waiting[j].get(steps[j].action, ())
+                self.advance(parents, j, self.step_env(steps[j]), ("leaf", j), j + 1, None)
+        # A recursive top task is also predicted inside itself, without the start's bindings: an
+        # item of it spans the whole plan only if its bindings agree with the start's.
+        final = self.grammar.table(top).final
+        roots = (k for k in self.charts[n] if k[0] == top and k[2] == 0 and k[1] in final and _agree(k[3], start))
+        done = next(roots, None) if fitted == n else None
+        expected = {
+            symbol: tuple(dict.fromkeys(key[0] for key, _ in parents))
+            for symbol, parents in self.waiting[fitted].items()
+            if symbol in self.kb.actions
+        }
+        tree = _Builder(self, steps).tree(done, n) if done is not None else None
+        return Parse(top, n, tree, fitted, expected, sum(map(len, self.charts)), self.work)
+
+
+class _Draft:
+    """A node while the tree is read back from the parser's pointers."""
+
+    __slots__ = ("children", "env", "name", "position", "step")
+
+    def __init__(self, name: str, env: list[JSON], position: int, step: Step | None = None) -> None:
+        self.name, self.env, self.position, self.step = name, env, position, step
+        self.children: list[_Draft] = []
+
+
+class _Builder:
+    def __init__(self, parser: _Earley, steps: Sequence[Step]) -> None:
+        self.parser, self.steps = parser, steps
+        self.grammar = parser.grammar
+
+    def pointers(self, key: Key, chart: int) -> list[tuple[int, tuple]]:
+        """The (position, child) pairs an item consumed, in order, read back along its pointers."""
+        specs = []
+        back = self.parser.charts[chart][key]
+        while back is not None:
+            previous, at, position, child = back
+            specs.append((position, child))
+            back = self.parser.charts[at][previous]
+        return specs[::-1]
+
+    def expand(self, draft: _Draft, specs: Sequence[tuple[int, tuple]]) -> list[tuple[_Draft, tuple]]:
+        """Give `draft` its children; return the task children still to expand, with how."""
+        pending = []
+        for position, child in specs:
+            if child[0] == "leaf":
+                step = self.steps[child[1]]
+                draft.children.append(_Draft(step.action, [], position, step))
+                continue
+            name = child[1][0] if child[0] == "item" else child[1]
+            env = list(child[1][3]) if child[0] == "item" else [None] * len(self.grammar.slots(name))
+            kid = _Draft(name, env, position)
+            draft.children.append(kid)
+            pending.append((kid, child))
+        return pending
+
+    def tree(self, done: Key, n: int) -> Node:
+        top = _Draft(done[0], list(done[3]), -1)
+        stack = [(top, ("item", done, n))]
+        while stack:
+            draft, child = stack.pop()
+            if child[0] == "item":
+                specs = self.pointers(child[1], child[2])
+            else:  # an empty expansion, along the path `Grammar.nullable` found
+                specs = [(position, ("empty", name)) for name, position in self.grammar.nullable[draft.name]]
+            stack += self.expand(draft, specs)
+        return self.nodes(top)
+
+    def nodes(self, top: _Draft) -> Node:
+        """Pass bound values down (a child's parameter bound to its parent's), then build the nodes bottom-up."""
+        order = [top]
+        for draft in order:  # pre-order, grows while walked
+            if draft.step is not None:
+                continue
+            table = self.grammar.table(draft.name)
+            for kid in draft.children:
+                if kid.step is None:
+                    for slot, target in table.links[kid.position]:
+                        if kid.env[slot] is None:
+                            kid.env[slot] = draft.env[target]
+                order.append(kid)
+        built: dict[int, Node] = {}
+        for draft in reversed(order):
+            if draft.step is not None:
+                continue
+            names = self.grammar.slots(draft.name)
+            parameters = {name: value for name, value in zip(names, draft.env, strict=True) if value is not None}
+            children = tuple(
+                Node(k.step.action, k.step.parameters, (), k.step.path) if k.step else built[id(k)]
+                for k in draft.children
+            )
+            built[id(draft)] = Node(draft.name, parameters, children)
+        return built[id(top)]
+
+
+def default_top(kb: ir.KnowledgeBase, problem: ir.Problem) -> str | None:
+    """The task a problem's plan decomposes: its `task` line's, else the first manager task."""
+    if problem.start is not None:
+        return problem.start.name
+    return next((name for name in kb.manager_tasks if name in kb.tasks), None)
+
+
+def _start_env(grammar: Grammar, objects: Objects, given: Mapping[str, JSON], top: str) -> Env:
+    """The top task's object bindings that the problem's `task` line fixes."""
+    env = []
+    for name in grammar.slots(top):
+        value = given.get(name)
+        found = objects.lookup(value).objects if isinstance(value, str) else ()
+        env.append(found[0] if len(found) == 1 else value)
+    return tuple(env)
+
+
+def parse_sequence(
+    kb: ir.KnowledgeBase,
+    top: str,
+    steps: Sequence[Step],
+    problem: ir.Problem,
+    limit: int = MAX_WORK,
+    grammar: Grammar | None = None,
+) -> Parse:
+    """Parse `steps` as a decomposition of task `top`; raises `DecompositionLimit` past `limit` moves."""
+    if top not in kb.tasks:
+        raise ValueError(f"`{top}` is not a task")
+    grammar = grammar or Grammar(kb)
+    objects = Objects(kb, problem)
+    given = start_values(kb, problem, top)
+    found = _Earley(grammar, objects, limit).run(top, _start_env(grammar, objects, given, top), steps)
+    if found.tree is not None and given:
+        tree = found.tree
+        found = replace(found, tree=Node(tree.name, {**given, **tree.parameters}, tree.children))
+    return found
+
+
+def explain_sequence(kb: ir.KnowledgeBase, top: str | None, steps: Sequence[Step], problem: ir.Problem) -> Node | None:
+    """One decomposition of task `top` (default: the problem's task) yielding exactly `steps`, or None."""
+    top = top or default_top(kb, problem)
+    if top is None:
+        raise ValueError(f"problem `{problem.name}` has no `task` line and the knowledge base no manager task")
+    return parse_sequence(kb, top, steps, problem).tree
