@@ -37,7 +37,7 @@ def mount_kb(counts: list[int]) -> str:
         problems.append(
             f'problem mount_{count} {{\n  describe "Mount {count} pieces onto the base."\n'
             f'  objects {{ base: part "the base"  piece: part[{count}] "a piece" }}\n'
-            f"  init {{ hand_empty }}\n  goal {{ {goals}, reported }}\n"
+            f"  init {{ hand_empty, camera_ready }}\n  goal {{ {goals}, reported }}\n"
             f'  task LOAD(object = "a base with {count} pieces", info = "one piece after the other")\n}}\n'
         )
     return f'import "{(ROOT / "examples" / "assembly.tnet").as_posix()}"\n\n' + "\n".join(problems)

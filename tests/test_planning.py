@@ -250,7 +250,7 @@ def test_types_predicates_and_actions(clear_table: ir.KnowledgeBase, assembly: i
     final_checked = flat.fluent("final_checked")
     assert Not(final_checked()) in pick.preconditions
     effects = {(str(e.fluent), e.value.bool_constant_value()) for e in pick.effects}
-    assert effects == {("holding(part)", True), ("hand_empty", False)}
+    assert effects == {("holding(part)", True), ("hand_empty", False), ("camera_ready", True)}
 
 
 def test_objects_init_and_goals(assembly: ir.KnowledgeBase) -> None:
@@ -262,7 +262,7 @@ def test_objects_init_and_goals(assembly: ir.KnowledgeBase) -> None:
     assert len(names) == sum(decl.count or 1 for decl in source.objects)
     assert problem.object("screwdriver").type.name == "tool"
     true = {str(f) for f, v in problem.initial_values.items() if v.is_true()}
-    assert true == {"hand_empty"}  # closed world: everything else is false
+    assert true == {"hand_empty", "camera_ready"}  # closed world: everything else is false
     assert len(problem.goals) == len(source.goal)
 
 

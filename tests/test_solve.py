@@ -31,7 +31,7 @@ import "{ASSEMBLY.as_posix()}"
 problem stool {{
   describe "Screw four legs under the seat and push a cap onto each leg."
   objects {{ seat: part "the seat"  leg: part[4] "a leg"  cap: part[4] "a rubber cap" }}
-  init {{ hand_empty }}
+  init {{ hand_empty, camera_ready }}
   goal {{
     attached(leg[1], seat), attached(leg[2], seat), attached(leg[3], seat), attached(leg[4], seat),
     attached(cap[1], leg[1]), attached(cap[2], leg[2]), attached(cap[3], leg[3]), attached(cap[4], leg[4]),

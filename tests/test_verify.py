@@ -229,7 +229,7 @@ def test_a_sequence_outside_the_hierarchy_is_executable_but_has_no_decomposition
     assert report.execution.valid and codes(report) == []  # PlanAssembly may hold 5 mounts
     steps = [*LAMP[:3], *LAMP[7:11], *LAMP[3:7], *LAMP[11:]]  # joints reordered: runs and decomposes
     assert run(assembly, "desk_lamp", steps).valid
-    steps = [*LAMP[:4], step("IdentifyPart", part="shade"), *LAMP[4:]]  # an extra identification
+    steps = [*LAMP[:4], step("ClassifyParts"), *LAMP[4:]]  # classifying again, inside a mount
     report = run(assembly, "desk_lamp", steps)
     assert report.execution.valid and codes(report) == ["TN707"]
     (missing,) = [f for f in report.findings if f.diagnostic.code == "TN707"]
