@@ -68,6 +68,18 @@ def _compile(path: Path, cache_dir: Path | None, no_cache: bool, *, need_kb: boo
     return compilation
 
 
+def _refuse_errors(compilation, outcome: str, fmt: str = "text", code: int | None = None) -> None:
+    """Print the errors of a knowledge base that cannot be used, and exit: `outcome` says what
+    did not happen ("Nothing was written.")."""
+    errors = [d for d in compilation.diagnostics if d.is_error]
+    if not errors:
+        return
+    _echo_diagnostics(errors, fmt)
+    if fmt != "json":
+        click.echo(f"{render.summary(compilation.diagnostics, 1)} {outcome}", err=True)
+    sys.exit(code if code is not None else EXIT_USAGE if _is_io_failure(errors) else EXIT_FINDINGS)
+
+
 def _cache_dir(cache_dir: Path | None, no_cache: bool) -> Path | None:
     import os
 
@@ -203,11 +215,7 @@ def compile_command(
             hint = did_you_mean(target, TARGETS)
             _fail(f"unknown target `{target}`" + (f"; {hint}" if hint else f" (choose from {', '.join(TARGETS)})"))
     compilation = _compile(file, cache_dir, no_cache)
-    errors = [d for d in compilation.diagnostics if d.is_error]
-    if errors:
-        _echo_diagnostics(errors)
-        click.echo(f"{render.summary(compilation.diagnostics, 1)} Nothing was written.", err=True)
-        sys.exit(EXIT_USAGE if _is_io_failure(errors) else EXIT_FINDINGS)
+    _refuse_errors(compilation, "Nothing was written.")
     if problem is not None and problem not in compilation.kb.problems:
         hint = did_you_mean(problem, compilation.kb.problems)
         _fail(f"`{file}` declares no problem `{problem}`" + (f"; {hint}" if hint else ""))
@@ -265,10 +273,7 @@ def graph(file: Path, fmt: str, out: Path | None, cache_dir: Path | None, no_cac
     from thinknet_dsl.backends.graph import dot, mermaid
 
     compilation = _compile(file, cache_dir, no_cache)
-    errors = [d for d in compilation.diagnostics if d.is_error]
-    if errors:
-        _echo_diagnostics(errors)
-        sys.exit(EXIT_USAGE if _is_io_failure(errors) else EXIT_FINDINGS)
+    _refuse_errors(compilation, "Nothing was drawn.")
     text = (mermaid if fmt == "mermaid" else dot)(compilation.kb)
     if out is None:
         click.echo(text, nl=False)
@@ -297,11 +302,7 @@ def verify_command(
 
     fmt = "json" if as_json else "text"
     compilation = _compile(file, cache_dir, no_cache)
-    errors = [d for d in compilation.diagnostics if d.is_error]
-    if errors:
-        _echo_diagnostics(errors, fmt)
-        click.echo(f"{render.summary(compilation.diagnostics, 1)} Nothing was verified.", err=True)
-        sys.exit(EXIT_USAGE)
+    _refuse_errors(compilation, "Nothing was verified.", fmt, EXIT_USAGE)
     kb = compilation.kb
     if problem not in kb.problems:
         hint = did_you_mean(problem, kb.problems)
@@ -367,11 +368,7 @@ def solve_command(
 ) -> None:
     """Find a reference plan for a problem of FILE with a symbolic planner, in the paper's output format."""
     compilation = _compile(file, cache_dir, no_cache)
-    errors = [d for d in compilation.diagnostics if d.is_error]
-    if errors:
-        _echo_diagnostics(errors)
-        click.echo(f"{render.summary(compilation.diagnostics, 1)} Nothing was solved.", err=True)
-        sys.exit(EXIT_USAGE if _is_io_failure(errors) else EXIT_FINDINGS)
+    _refuse_errors(compilation, "Nothing was solved.")
     kb = compilation.kb
     if problem not in kb.problems:
         hint = did_you_mean(problem, kb.problems)

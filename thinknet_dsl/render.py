@@ -78,20 +78,18 @@ def summary(diagnostics: Sequence[Diagnostic], files: int) -> str:
     return f"Found {', '.join(p for p in parts if not p.startswith('0 '))} in {files} file(s)."
 
 
+def diagnostic_row(d: Diagnostic) -> dict[str, object]:
+    """One finding in the stable JSON shape: code, name, severity, message, help, span (1-based)."""
+    return {
+        "code": d.code,
+        "name": CODES[d.code].name,
+        "severity": d.level.value,
+        "message": d.message,
+        "help": d.help,
+        "span": d.span.model_dump() if d.span else None,
+    }
+
+
 def as_json(diagnostics: Sequence[Diagnostic]) -> str:
-    """A stable JSON list: code, name, severity, message, help, span (1-based)."""
-    rows = [
-        {
-            "code": d.code,
-            "name": CODES[d.code].name,
-            "severity": d.level.value,
-            "message": d.message,
-            "help": d.help,
-            "span": d.span.model_dump() if d.span else None,
-        }
-        for d in diagnostics
-    ]
-    return json.dumps(rows, indent=2, ensure_ascii=False) + "\n"
-
-
-FORMATS: dict[str, Callable[..., str]] = {"text": text, "concise": concise, "json": as_json}
+    """The findings as a JSON list of `diagnostic_row`s."""
+    return json.dumps([diagnostic_row(d) for d in diagnostics], indent=2, ensure_ascii=False) + "\n"

@@ -5,8 +5,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from thinknet_dsl.diagnostics import CODES, Diagnostic
+from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model.ir import Span
+from thinknet_dsl.render import diagnostic_row
 
 
 @dataclass(frozen=True)
@@ -25,14 +26,8 @@ class Finding:
         return self.diagnostic.is_error
 
     def as_json(self) -> dict[str, object]:
-        d = self.diagnostic
         return {
-            "code": d.code,
-            "name": CODES[d.code].name,
-            "severity": d.level.value,
-            "message": d.message,
-            "help": d.help,
-            "span": d.span.model_dump() if d.span else None,
+            **diagnostic_row(self.diagnostic),
             "step": self.step,
             "node": self.node,
             "facts": dict(self.facts),
