@@ -1,0 +1,89 @@
+"""`tnetc plan`: the runtime from the command line, offline and against a loopback server."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from openai_stub import OpenAIStub, reply
+
+from thinknet_dsl.cli import main
+
+ROOT = Path(__file__).parent.parent
+ASSEMBLY = ROOT / "examples" / "assembly.tnet"
+KEY = "sk-test-plan-0123456789abcdefghij"
+
+
+@pytest.fixture
+def run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.chdir(tmp_path)
+    runner = CliRunner()
+    return lambda *args: runner.invoke(main, list(args), catch_exceptions=False)
+
+
+def test_offline_plans_the_desk_lamp_to_a_verified_plan(run, tmp_path: Path) -> None:
+    result = run("plan", "--no-cache", str(ASSEMBLY), "--problem", "desk_lamp", "--show", "sequence")
+    assert result.exit_code == 0, result.output
+    steps = result.stdout.splitlines()
+    assert len(steps) == 21 and steps[0].endswith("LocateParts(parts=[])") and "ReportCompletion" in steps[-1]
+    assert "not an LLM" in result.stderr and "is valid for problem `desk_lamp`" in result.stderr
+    saved = json.loads((tmp_path / "run.json").read_text(encoding="utf-8"))
+    assert saved["problem"] == "desk_lamp" and saved["tree"][0]["task"] == "LOAD"
+    assert len(saved["exchanges"]) == 6  # one call per task node: LOAD, PlanAssembly, four AssembleParts
+
+
+def test_resume_of_a_finished_run_makes_no_call(run, tmp_path: Path) -> None:
+    assert run("plan", "--no-cache", str(ASSEMBLY), "--problem", "desk_lamp").exit_code == 0
+    before = json.loads((tmp_path / "run.json").read_text(encoding="utf-8"))
+    with OpenAIStub() as stub:  # any call would reach this server and fail the plan
+        result = run(
+            "plan",
+            "--no-cache",
+            str(ASSEMBLY),
+            "--problem",
+            "desk_lamp",
+            "--resume",
+            "--llm",
+            "openai:m",
+            "--base-url",
+            stub.base_url,
+        )
+    assert result.exit_code == 0, result.output
+    assert stub.requests == []
+    assert json.loads((tmp_path / "run.json").read_text(encoding="utf-8"))["exchanges"] == before["exchanges"]
+
+
+def test_a_model_that_never_answers_validly_fails_cleanly_and_keeps_the_transcript(
+    run, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("TNETC_LLM_API_KEY", KEY)
+    bad = json.dumps({"subtask_sequence": [{"action": "Teleport", "parameters": {}}]})
+    with OpenAIStub(default=reply(bad)) as stub:
+        result = run(
+            "plan",
+            "--no-cache",
+            str(ASSEMBLY),
+            "--problem",
+            "desk_lamp",
+            "--llm",
+            "openai:m",
+            "--base-url",
+            stub.base_url,
+            "--retries",
+            "1",
+        )
+    assert result.exit_code == 1
+    assert "node `LOAD` failed" in result.stderr and "Teleport" in result.stderr
+    assert stub.requests[0].headers.get("authorization") == f"Bearer {KEY}"
+    text = (tmp_path / "run.json").read_text(encoding="utf-8")
+    assert len(json.loads(text)["exchanges"]) == 2  # the first try and one repair, both kept
+    assert KEY not in text and KEY not in result.output
+
+
+def test_unknown_problem_and_backend_are_usage_errors(run) -> None:
+    result = run("plan", "--no-cache", str(ASSEMBLY), "--problem", "desk_lamb")
+    assert result.exit_code == 2 and "did you mean `desk_lamp`?" in result.stderr
+    result = run("plan", "--no-cache", str(ASSEMBLY), "--problem", "desk_lamp", "--llm", "opnai:m")
+    assert result.exit_code == 2 and "opnai" in result.stderr

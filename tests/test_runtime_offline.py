@@ -1,0 +1,137 @@
+"""The `offline` backend: a symbolic decomposition answers every node, through the unchanged pipeline."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from pathlib import Path
+
+import pytest
+from test_runtime_stub import SHOP
+
+from thinknet_dsl.compiler import compile_file
+from thinknet_dsl.llm import LLMConfigError, LLMError, Message, Request, make_llm
+from thinknet_dsl.model import ir
+from thinknet_dsl.runtime import Limits, Run, TaskNode, create_llm, expand, start_run
+from thinknet_dsl.verify.plan import Node, PlanFile, Step
+from thinknet_dsl.verify.report import verify
+
+ROOT = Path(__file__).parent.parent
+ASSEMBLY = ROOT / "examples" / "assembly.tnet"
+
+
+@pytest.fixture(scope="module")
+def assembly() -> ir.KnowledgeBase:
+    compilation = compile_file(ASSEMBLY)
+    assert compilation.ok
+    return compilation.kb
+
+
+def plan(kb: ir.KnowledgeBase, problem: str) -> Run:
+    async def go() -> Run:
+        llm = create_llm("offline", kb=kb, problem=problem)
+        return await expand(kb, start_run(kb, problem, llm.name), llm)
+
+    return asyncio.run(go())
+
+
+def as_node(node: TaskNode) -> Node:
+    return Node(node.task, node.parameters, tuple(as_node(c) for c in node.children))
+
+
+@pytest.fixture(scope="module")
+def lamp(assembly: ir.KnowledgeBase) -> Run:
+    return plan(assembly, "desk_lamp")
+
+
+def test_offline_plans_the_desk_lamp_to_a_complete_tree(assembly: ir.KnowledgeBase, lamp: Run) -> None:
+    assert lamp.complete and not lamp.stopped
+    assert lamp.llm == "offline" and all(e.reply.model == "offline" for e in lamp.exchanges)
+    root = lamp.tree[0]
+    assert root.task == "LOAD" and root.parameters["object"] == "a small desk lamp"
+    # Every leaf is an action, every inner node a task, every reply accepted at the first attempt.
+    for node, _, _ in lamp.walk():
+        assert (node.status == "leaf") == (node.task in assembly.actions)
+        assert node.status != "expanded" or (node.format_ok and node.parameters_ok)
+    assert all(e.accepted and e.attempt == 1 for e in lamp.exchanges)
+    tasks = sum(1 for n, _, _ in lamp.walk() if n.task in assembly.tasks)
+    assert len(lamp.exchanges) == tasks  # one call per task node
+
+
+def test_the_offline_leaves_pass_verify_and_decompose(assembly: ir.KnowledgeBase, lamp: Run) -> None:
+    problem = assembly.problems["desk_lamp"]
+    steps = tuple(Step(s["action"], s["parameters"]) for s in lamp.leaves())
+    joints = {(s.parameters["part"], s.parameters["onto"]) for s in steps if s.action == "PlacePart"}
+    assert joints == {("wire", "shade"), ("wire", "bulb"), ("wire", "cap"), ("weight", "cap")}
+    flat = verify(assembly, problem, PlanFile("offline", sequence=steps))
+    assert flat.valid, [f.diagnostic.message for f in flat.findings]
+    assert flat.parse is not None and flat.parse.tree is not None
+    tree = verify(assembly, problem, PlanFile("offline", sequence=steps, roots=(as_node(lamp.tree[0]),)))
+    assert tree.valid, [f.diagnostic.message for f in tree.findings]
+
+
+def test_the_offline_run_file_is_what_verify_reads(lamp: Run, tmp_path: Path) -> None:
+    path = tmp_path / "run.json"
+    lamp.save(path)
+    data = json.loads(path.read_text(encoding="utf-8"))
+    assert data["tree"][0]["task"] == "LOAD" and data["tree"][0]["children"][3]["task"] == "PlanAssembly"
+    assert Run.load(path) == lamp
+
+
+def test_offline_plans_the_solar_car(assembly: ir.KnowledgeBase) -> None:
+    run = plan(assembly, "solar_car")
+    assert run.complete
+    steps = tuple(Step(s["action"], s["parameters"]) for s in run.leaves())
+    report = verify(assembly, assembly.problems["solar_car"], PlanFile("offline", sequence=steps))
+    assert report.valid, [f.diagnostic.message for f in report.findings]
+
+
+def test_offline_falls_back_to_the_hierarchical_planner_for_the_dinner() -> None:
+    compilation = compile_file(ROOT / "examples" / "clear_table.tnet")
+    assert compilation.ok
+    kb = compilation.kb
+    run = plan(kb, "after_dinner")
+    assert run.complete
+    steps = tuple(Step(s["action"], s["parameters"]) for s in run.leaves())
+    report = verify(kb, kb.problems["after_dinner"], PlanFile("offline", sequence=steps))
+    assert report.valid, [f.diagnostic.message for f in report.findings]
+
+
+def test_offline_needs_a_goal(tmp_path: Path) -> None:
+    path = tmp_path / "shop.tnet"
+    path.write_text(SHOP, encoding="utf-8")
+    kb = compile_file(path).kb
+    with pytest.raises(LLMConfigError, match="problem `bench` has no goal, so there is nothing to plan towards"):
+        create_llm("offline", kb=kb, problem="bench")
+
+
+def test_offline_answers_only_nodes_of_its_own_plan(assembly: ir.KnowledgeBase) -> None:
+    llm = create_llm("offline", kb=assembly, problem="desk_lamp")
+    request = Request((Message("user", "plan something else"),), node="LOAD")
+    with pytest.raises(LLMError, match="node `LOAD` is not in the symbolic decomposition"):
+        asyncio.run(llm.complete(request))
+
+
+def test_the_factory_passes_other_specs_to_make_llm_and_keeps_its_errors(assembly: ir.KnowledgeBase) -> None:
+    llm = create_llm("openai:m", kb=assembly, problem="desk_lamp", base_url="http://127.0.0.1:9/v1")
+    assert llm.name == "openai:m"
+    with pytest.raises(LLMConfigError, match="`offline` takes no option base_url"):
+        create_llm("offline", kb=assembly, problem="desk_lamp", base_url="http://x")
+    with pytest.raises(LLMConfigError, match="provided by the runtime"):
+        make_llm("offline")
+
+
+def test_offline_with_a_tight_call_bound_stops_cleanly(assembly: ir.KnowledgeBase) -> None:
+    async def go() -> Run:
+        llm = create_llm("offline", kb=assembly, problem="desk_lamp")
+        return await expand(assembly, start_run(assembly, "desk_lamp", llm.name), llm, limits=Limits(max_calls=2))
+
+    run = asyncio.run(go())
+    assert len(run.exchanges) == 2 and not run.complete
+    assert run.stopped == ["the run reached its bound of 2 LLM calls (raise the call limit)"]
+    failed = [(path, n.findings) for n, path, _ in run.walk() if n.status == "failed"]
+    assert [path for path, _ in failed] == [f"LOAD/4:PlanAssembly/{i}:AssembleParts" for i in range(1, 5)]
+    assert failed[1][1] == [
+        "node `LOAD/4:PlanAssembly/2:AssembleParts` was not expanded: "
+        "the run reached its bound of 2 LLM calls (raise the call limit)"
+    ]

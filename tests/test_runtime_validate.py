@@ -1,0 +1,139 @@
+"""Validating one reply for a node: shape, subtasks, patterns, signatures, objects, bindings; the paper's facts."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+from openai_stub import OpenAIStub, reply
+from test_runtime_stub import MOUNT_CHILDREN, SHOP, seq
+
+from thinknet_dsl.compiler import compile_file
+from thinknet_dsl.model import ir
+from thinknet_dsl.runtime import Limits, ReplyValidator, Run, create_llm, expand, start_run
+
+
+@pytest.fixture(scope="module")
+def shop(tmp_path_factory: pytest.TempPathFactory) -> ir.KnowledgeBase:
+    path = tmp_path_factory.mktemp("shop") / "shop.tnet"
+    path.write_text(SHOP, encoding="utf-8")
+    compilation = compile_file(path)
+    assert compilation.ok
+    return compilation.kb
+
+
+@pytest.fixture(scope="module")
+def validator(shop: ir.KnowledgeBase) -> ReplyValidator:
+    return ReplyValidator(shop, shop.problems["bench"])
+
+
+def steps(*items: tuple[str, dict]) -> dict:
+    return {"subtask_sequence": [{"action": a, "parameters": p} for a, p in items]}
+
+
+MOUNT = {"p": "shade", "onto": "base"}
+
+
+def test_a_valid_reply_gives_its_children(validator: ReplyValidator) -> None:
+    found = validator.validate("Mount", MOUNT, steps(("Pick", {"p": "shade"}), ("Place", MOUNT)))
+    assert found.ok and found.format_ok and found.parameters_ok
+    assert [(c.task, c.parameters) for c in found.children] == [
+        ("Pick", {"p": "shade"}),
+        ("Place", {"p": "shade", "onto": "base", "turns": 3}),
+    ]
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        ([], 'the reply must be a JSON object with a "subtask_sequence" list'),
+        ({"subtask_sequence": {"a": 1}}, '"subtask_sequence" must be a list of {"action", "parameters"} objects'),
+        ({"subtask_sequence": ["Pick"]}, 'step 1: expected an object with an "action" name and "parameters"'),
+    ],
+)
+def test_a_wrong_shape_is_a_format_error(validator: ReplyValidator, value: object, message: str) -> None:
+    found = validator.validate("Mount", MOUNT, value)
+    assert found.findings == [message] and not found.format_ok and not found.children
+
+
+def test_a_sequence_outside_the_patterns_quotes_the_automaton(validator: ReplyValidator) -> None:
+    found = validator.validate("Mount", MOUNT, steps(("Place", MOUNT), ("Pick", {"p": "shade"})))
+    assert found.findings == [
+        "the sequence does not fit a pattern of `Mount`: step 1 `Place` cannot start the sequence; expected `Pick`"
+    ]
+    assert not found.format_ok and found.parameters_ok
+
+
+def test_parameter_errors_are_named_per_step(validator: ReplyValidator) -> None:
+    reply = steps(("Pick", {"p": "shade", "q": 1}), ("Place", {"p": "shade", "onto": None, "turns": "three"}))
+    found = validator.validate("Mount", MOUNT, reply)
+    assert found.format_ok and not found.parameters_ok
+    assert found.findings == [
+        "step 1 `Pick`: `Pick` has no parameter `q` (its parameters: `p`)",
+        "step 2 `Place`: `onto` is null, but it has no default: give a value",
+        "step 2 `Place`: `turns` expects `int`, found three",
+    ]
+    missing = validator.validate("Mount", MOUNT, steps(("Pick", {}), ("Place", MOUNT)))
+    assert missing.findings == ["step 1 `Pick`: required parameter `p` is missing"]
+
+
+def test_an_object_of_another_node_breaks_the_parents_binding(validator: ReplyValidator) -> None:
+    found = validator.validate(
+        "Mount", MOUNT, steps(("Pick", {"p": "shade"}), ("Place", {"p": "shade", "onto": "arm"}))
+    )
+    assert found.findings == [
+        "step 2 `Place`: `onto` is `arm`, but the pattern of `Mount` binds it to the parent's `onto`: use `base`"
+    ]
+
+
+def test_garbage_and_wrong_types_from_the_server_fail_the_node(shop: ir.KnowledgeBase) -> None:
+    script = [reply("I cannot help with that."), reply(seq(("Mount", {"p": 7, "onto": "base"})))]
+    with OpenAIStub(script) as stub:
+
+        async def go() -> Run:
+            llm = create_llm("openai:m", kb=shop, problem="bench", base_url=stub.base_url, retries=0)
+            try:
+                return await expand(shop, start_run(shop, "bench", llm.name), llm, limits=Limits(retries=1))
+            finally:
+                await llm.aclose()
+
+        run = asyncio.run(go())
+    first, second = run.exchanges
+    assert first.findings == ["the reply holds no JSON object or array: 'I cannot help with that.'"]
+    assert any(f.startswith("step 1 `Mount`: `p` expects an object of type `part`, found 7") for f in second.findings)
+    assert run.tree[0].status == "failed" and run.tree[0].format_ok is False
+
+
+def test_the_token_bound_stops_the_run_and_progress_sees_each_exchange(shop: ir.KnowledgeBase) -> None:
+    seen: list[int] = []
+    mount = seq(("Mount", MOUNT))
+    with OpenAIStub([reply(mount)], default=reply(MOUNT_CHILDREN)) as stub:
+
+        async def go() -> Run:
+            llm = create_llm("openai:m", kb=shop, problem="bench", base_url=stub.base_url, retries=0)
+            try:
+                run = start_run(shop, "bench", llm.name)
+                limits = Limits(max_tokens=10)
+                return await expand(shop, run, llm, limits=limits, progress=lambda r: seen.append(len(r.exchanges)))
+            finally:
+                await llm.aclose()
+
+        run = asyncio.run(go())
+    assert seen == [1] and run.tokens == 18  # the stub reports 18 tokens a call
+    assert run.stopped == ["the run used 18 tokens, its bound is 10 (raise the token limit)"]
+
+
+def test_a_child_may_fit_any_alignment_that_agrees(validator: ReplyValidator) -> None:
+    values = {"a": "shade", "b": "base"}
+    assert validator.validate("Either", values, steps(("Pick", {"p": "base"}))).ok  # the second pattern
+    found = validator.validate("Either", values, steps(("Pick", {"p": "arm"})))
+    assert found.findings == [
+        "step 1 `Pick`: `p` is `arm`, but the pattern of `Either` binds it to the parent's `a`: use `shade`"
+    ]
+
+
+def test_steps_keep_their_numbers_past_a_malformed_one(validator: ReplyValidator) -> None:
+    reply = {"subtask_sequence": [7, {"action": "Pick", "parameters": {"p": "nobody"}}]}
+    found = validator.validate("Mount", MOUNT, reply)
+    assert found.findings[0] == 'step 1: expected an object with an "action" name and "parameters"'
+    assert found.findings[1].startswith("step 2 `Pick`: `p` names `nobody`, which is no object of problem `bench`")

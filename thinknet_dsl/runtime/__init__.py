@@ -1,0 +1,25 @@
+"""The planning runtime: a task forest expanded by an LLM (or the symbolic `offline` stand-in), checked as it grows."""
+
+from thinknet_dsl.runtime.expand import Limits, expand, repair_prompt, start_run
+from thinknet_dsl.runtime.offline import Offline, create_llm
+from thinknet_dsl.runtime.tree import Exchange, Failure, ReplyRecord, Run, RunFileError, TaskNode, kb_hash
+from thinknet_dsl.runtime.validate import Child, ReplyValidator, Validation
+
+__all__ = [
+    "Child",
+    "Exchange",
+    "Failure",
+    "Limits",
+    "Offline",
+    "ReplyRecord",
+    "ReplyValidator",
+    "Run",
+    "RunFileError",
+    "TaskNode",
+    "Validation",
+    "create_llm",
+    "expand",
+    "kb_hash",
+    "repair_prompt",
+    "start_run",
+]

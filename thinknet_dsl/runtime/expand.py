@@ -1,0 +1,219 @@
+"""The engine: the Manager turns the problem's start task into the first sequence, then every task
+node is expanded by the LLM, level by level, each reply checked and repaired as it comes in.
+
+The nodes of a level are independent and expanded concurrently (`asyncio.gather`), so wall time
+grows with the tree's depth, not its size. Bounds on depth, calls and tokens stop a runaway run
+with a message in `Run.stopped`; the nodes they leave are failed with the same message. An
+invalid reply gets a repair prompt quoting its findings (the bad reply stays in the conversation
+as the assistant's turn), up to `Limits.retries` times; then the node fails with its findings.
+Nodes already expanded are never asked again, so `expand` resumes a loaded run where it stopped.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from thinknet_dsl.backends.prompt import PromptEmitter
+from thinknet_dsl.backends.schema import ReplySchemas, find_problem
+from thinknet_dsl.llm.base import LLM, LLMError, Message, Reply, Request, request_key
+from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
+from thinknet_dsl.model import ir
+from thinknet_dsl.runtime.tree import Exchange, Failure, ReplyRecord, Run, RunFileError, TaskNode, kb_hash
+from thinknet_dsl.runtime.validate import ReplyValidator, Validation
+from thinknet_dsl.verify.decompose import default_top, start_values
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bounds of one run: the deepest level expanded, calls and tokens in all, repairs per node."""
+
+    max_depth: int = 16
+    max_calls: int = 1000
+    max_tokens: int | None = None
+    retries: int = 2
+
+
+def start_run(kb: ir.KnowledgeBase, problem: str, llm: str) -> Run:
+    """A new run for `problem`: one pending root, the problem's `task` line (else the first manager task)."""
+    found = find_problem(kb, problem)
+    assert found is not None
+    top = default_top(kb, found)
+    if top is None:
+        raise RunFileError(f"problem `{problem}` has no `task` line and the knowledge base no manager task")
+    root = TaskNode(task=top, parameters=start_values(kb, found, top))
+    return Run(kb_hash=kb_hash(kb), problem=problem, llm=llm, tree=[root])
+
+
+def repair_prompt(findings: list[str]) -> str:
+    """The message asking the model to fix its last reply, quoting what was wrong with it."""
+    listed = "\n".join(f"- {f}" for f in findings)
+    return (
+        "Your reply above cannot be used:\n"
+        f"{listed}\n"
+        'Answer again with the whole corrected JSON object {"subtask_sequence": [...]} and nothing else.'
+    )
+
+
+def _messages(request: Request) -> list[dict[str, str]]:
+    return [{"role": m.role, "content": m.content} for m in request.messages]
+
+
+class _Engine:
+    def __init__(
+        self,
+        kb: ir.KnowledgeBase,
+        run: Run,
+        llm: LLM,
+        limits: Limits,
+        templates: Path | None,
+        progress: Callable[[Run], None] | None,
+    ) -> None:
+        self.kb, self.run, self.llm, self.limits, self.progress = kb, run, llm, limits, progress
+        problem = find_problem(kb, run.problem)
+        assert problem is not None
+        self.prompts = PromptEmitter(kb, run.problem, templates)
+        self.schemas = ReplySchemas(kb, run.problem)
+        self.validator = ReplyValidator(kb, problem)
+        self.calls = len(run.exchanges)
+        self.began = time.perf_counter()
+
+    def budget(self) -> str | None:
+        """Why no further call may be made, or None."""
+        if self.calls >= self.limits.max_calls:
+            return f"the run reached its bound of {self.limits.max_calls} LLM calls (raise the call limit)"
+        if self.limits.max_tokens is not None and self.run.tokens >= self.limits.max_tokens:
+            return (
+                f"the run used {self.run.tokens} tokens, its bound is {self.limits.max_tokens} (raise the token limit)"
+            )
+        return None
+
+    def stop(self, node: TaskNode, path: str, reason: str) -> None:
+        """Fail `node` because a bound was hit; the run records each bound's `reason` once."""
+        node.status = "failed"
+        node.findings = [f"node `{path}` was not expanded: {reason}"]
+        if reason not in self.run.stopped:
+            self.run.stopped.append(reason)
+
+    def record(self, path: str, attempt: int, request: Request, reply: Reply, started: float, **fields) -> Exchange:
+        exchange = Exchange(
+            id=len(self.run.exchanges),
+            node=path,
+            attempt=attempt,
+            key=request_key(request),
+            messages=_messages(request),
+            reply=ReplyRecord.model_validate(reply.to_dict()),
+            started_s=self.since(started),
+            **fields,
+        )
+        self.run.exchanges.append(exchange)
+        self.report()
+        return exchange
+
+    def since(self, moment: float) -> float:
+        return round(moment - self.began, 6)
+
+    def report(self) -> None:
+        if self.progress is not None:
+            self.progress(self.run)
+
+    def check(self, node: TaskNode, reply: Reply) -> tuple[Validation, list[str]]:
+        try:
+            value, warnings = parse_reply(reply.text)
+        except ReplyParseError as error:
+            return Validation(findings=[str(error)], format_ok=False, parameters_ok=False), []
+        return self.validator.validate(node.task, node.parameters, value), warnings
+
+    async def expand_node(self, node: TaskNode, path: str) -> None:
+        schema = self.schemas.schema(node.task)
+        messages = [Message("user", self.prompts.prompt(node.task, node.parameters))]
+        for attempt in range(1, self.limits.retries + 2):
+            if (reason := self.budget()) is not None:
+                self.stop(node, path, reason)
+                return
+            self.calls += 1
+            started = time.perf_counter()
+            request = Request(tuple(messages), schema=schema, schema_name=f"expand_{node.task}", node=path)
+            try:
+                reply = await self.llm.complete(request)
+            except LLMError as error:
+                failure = Failure(
+                    node=path,
+                    attempt=attempt,
+                    messages=_messages(request),
+                    error=str(error),
+                    started_s=self.since(started),
+                )
+                self.run.failures.append(failure)
+                self.report()
+                node.status, node.findings = "failed", [f"node `{path}`: the LLM call failed: {error}"]
+                return
+            validation, warnings = self.check(node, reply)
+            exchange = self.record(
+                path,
+                attempt,
+                request,
+                reply,
+                started,
+                warnings=warnings,
+                findings=validation.findings,
+                notes=validation.notes,
+                accepted=validation.ok,
+            )
+            node.exchanges.append(exchange.id)
+            if attempt == 1:
+                node.format_ok, node.parameters_ok = validation.format_ok, validation.parameters_ok
+            if validation.ok:
+                node.children = [
+                    TaskNode(
+                        task=c.task, parameters=c.parameters, status="pending" if c.task in self.kb.tasks else "leaf"
+                    )
+                    for c in validation.children
+                ]
+                node.status, node.findings = "expanded", validation.notes
+                return
+            messages = [
+                *messages[:1],
+                Message("assistant", reply.text),
+                Message("user", repair_prompt(validation.findings)),
+            ]
+        node.status = "failed"
+        tries = self.limits.retries + 1
+        node.findings = [f"node `{path}` (after {tries} attempts): {f}" for f in validation.findings]
+
+    async def expand(self) -> Run:
+        while True:
+            pending = [(n, p, d) for n, p, d in self.run.walk() if n.status == "pending"]
+            if not pending:
+                return self.run
+            level = []
+            for node, path, depth in pending:
+                if depth >= self.limits.max_depth:
+                    reason = (
+                        f"the tree reached its depth bound of {self.limits.max_depth} (runaway recursion? raise it)"
+                    )
+                    self.stop(node, path, reason)
+                else:
+                    level.append(self.expand_node(node, path))
+            await asyncio.gather(*level)
+
+
+async def expand(
+    kb: ir.KnowledgeBase,
+    run: Run,
+    llm: LLM,
+    *,
+    limits: Limits | None = None,
+    templates: Path | None = None,
+    progress: Callable[[Run], None] | None = None,
+) -> Run:
+    """Expand every pending node of `run` (a new or a loaded one) in place, and return it.
+
+    `progress` is called with the run after each exchange (e.g. to show progress or save the file).
+    Raises `RunFileError` if `run` was made with another knowledge base."""
+    if run.kb_hash != kb_hash(kb):
+        raise RunFileError("the run was made with another knowledge base (its hash differs): start a new run")
+    return await _Engine(kb, run, llm, limits or Limits(), templates, progress).expand()

@@ -1,0 +1,135 @@
+"""The `offline` backend: not an LLM, a symbolic stand-in that needs no model.
+
+It solves the problem flat with Fast Downward, parses that plan against the hierarchy
+(`explain_sequence`; if it has none, the hierarchical planner's plan instead) and answers the
+prompt of each task node with the children of the matching node of that decomposition, in the
+paper's output format, so the whole pipeline (validation included) runs unchanged. A node is
+matched by its prompt, that is by its task word and parameter values; identical prompts are
+answered in the decomposition's order. Values a flat plan does not determine (texts, lists) are
+taken from the parent where the pattern binds them, else from the parameter's default, else
+filled with a short neutral value saying what the node does.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from thinknet_dsl.backends.planning.solve import PlanningError, solve
+from thinknet_dsl.backends.prompt import PromptEmitter
+from thinknet_dsl.backends.schema import find_problem
+from thinknet_dsl.llm.base import LLM, LLMConfigError, LLMError, Reply, Request, Usage, excerpt
+from thinknet_dsl.llm.spec import make_llm
+from thinknet_dsl.model import ir
+from thinknet_dsl.model.patterns import compile_patterns
+from thinknet_dsl.runtime.validate import pattern_bindings
+from thinknet_dsl.verify.decompose import explain_sequence
+from thinknet_dsl.verify.plan import Node, Step, show_call
+
+NAME = "offline"
+_FILLERS = {"int": 0, "float": 0.0, "bool": False, "list": []}
+
+
+def _filler(param: ir.Param, word: str, objects: dict[str, Any]) -> Any:
+    """A neutral value for a parameter no plan determines; a text says which step it is."""
+    if param.type.name == "text":
+        return f"{show_call(word, objects)} (offline: no model wrote this text)"
+    return _FILLERS.get(param.type.name)
+
+
+def _decomposition(kb: ir.KnowledgeBase, problem: ir.Problem) -> Node:
+    """A decomposition of the problem's task reaching its goal: Fast Downward's flat plan parsed
+    against the hierarchy, else the hierarchical planner's plan (a flat plan may order steps in a
+    way no decomposition allows)."""
+    if not problem.goal:
+        raise LLMConfigError(f"offline: problem `{problem.name}` has no goal, so there is nothing to plan towards")
+    reasons = []
+    for hierarchical, planner in ((False, "the flat planner"), (True, "the hierarchical planner")):
+        try:
+            plan, _ = solve(kb, problem.name, hierarchical=hierarchical)
+        except PlanningError as error:
+            reasons.append(f"{planner}: {error}")
+            continue
+        steps = [Step(s["action"], s["parameters"]) for s in plan["subtask_sequence"]]
+        tree = explain_sequence(kb, None, steps, problem)
+        if tree is not None:
+            return tree
+        reasons.append(f"{planner}: its plan has no decomposition in the task hierarchy")
+    raise LLMConfigError(f"offline: no decomposition found for `{problem.name}`: {'; '.join(reasons)}")
+
+
+class Offline:
+    """Answers the prompts of one problem's nodes from a symbolic decomposition."""
+
+    name = NAME
+
+    def __init__(self, kb: ir.KnowledgeBase, problem: str, *, templates: Path | None = None) -> None:
+        found = find_problem(kb, problem)
+        assert found is not None
+        tree = _decomposition(kb, found)
+        self.kb = kb
+        self.prompts = PromptEmitter(kb, problem, templates)
+        self._answers: dict[str, list[str]] = {}
+        self._index(tree, dict(tree.parameters))
+
+    def __repr__(self) -> str:
+        return f"Offline({sum(map(len, self._answers.values()))} answers)"
+
+    def _child_values(self, child: Node, word: ir.Word, parent: dict[str, Any]) -> dict[str, Any]:
+        decl = self.kb.word(child.name)
+        assert decl is not None
+        bound = pattern_bindings(self.kb, word)
+        objects = {k: v for k, v in child.parameters.items() if v is not None}
+        values: dict[str, Any] = {}
+        for param in decl.params:
+            kind, source = bound.get(param.name, ("", None))
+            if param.name in objects:
+                values[param.name] = objects[param.name]
+            elif kind == "parent" and parent.get(source) is not None:
+                values[param.name] = parent[source]
+            elif kind == "literal":
+                values[param.name] = source
+            elif param.default is not None:
+                values[param.name] = param.default
+            else:
+                values[param.name] = _filler(param, child.name, objects)
+        return values
+
+    def _index(self, node: Node, values: dict[str, Any]) -> None:
+        """Record the answer to `node`'s prompt (with `values`), then its task children's."""
+        if node.name not in self.kb.tasks:
+            return
+        match = compile_patterns(self.kb.tasks[node.name].sequences).match([c.name for c in node.children])
+        assert match is not None, "explain_sequence returns trees that fit the patterns"
+        kids = [(c, self._child_values(c, w, values)) for c, w in zip(node.children, match.words, strict=True)]
+        answer = {"subtask_sequence": [{"action": c.name, "parameters": v} for c, v in kids]}
+        prompt = self.prompts.prompt(node.name, values)
+        self._answers.setdefault(prompt, []).append(json.dumps(answer, ensure_ascii=False))
+        for child, child_values in kids:
+            self._index(child, child_values)
+
+    async def complete(self, request: Request) -> Reply:
+        prompt = next((m.content for m in request.messages if m.role == "user"), "")
+        answers = self._answers.get(prompt)
+        if not answers:
+            node = f"node `{request.node}`" if request.node else "a prompt"
+            raise LLMError(
+                f"offline: {node} is not in the symbolic decomposition (prompt {excerpt(prompt)!r}); "
+                "the offline backend answers only the nodes of its own plan"
+            )
+        text = answers.pop(0) if len(answers) > 1 else answers[0]
+        return Reply(text=text, model=NAME, usage=Usage(), meta={"offline": True})
+
+    async def aclose(self) -> None:
+        return None
+
+
+def create_llm(spec: str, *, kb: ir.KnowledgeBase, problem: str, templates: Path | None = None, **options: Any) -> LLM:
+    """The backend `spec` names: `offline` for this problem, else whatever `make_llm(spec, **options)` makes."""
+    if spec.strip().lower() == NAME:
+        unknown = sorted(k for k, v in options.items() if v is not None)
+        if unknown:
+            raise LLMConfigError(f"`offline` takes no option {', '.join(unknown)}")
+        return Offline(kb, problem, templates=templates)
+    return make_llm(spec, **options)

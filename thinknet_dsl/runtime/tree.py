@@ -1,0 +1,165 @@
+"""The task forest a run builds and the run file that records it, every exchange included.
+
+A run file is JSON (`Run.save` / `Run.load`). Its `tree` holds the roots in the shape `tnetc
+verify` reads (`task`, `parameters`, `children`, with further keys); `exchanges` every answered
+call: the messages sent, the raw reply with its timing and token usage, parse warnings and
+validation findings, in the form `replay:RUN.json` answers from; `failures` the calls that got no
+reply. No API key is ever part of it: only the LLM's spec is recorded.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, Field, ValidationError
+
+from thinknet_dsl.model import ir
+
+Status = Literal["pending", "expanded", "failed", "leaf"]
+RUN_VERSION = 1
+
+
+class RunFileError(ValueError):
+    """A run file that cannot be read, or that belongs to another knowledge base or problem."""
+
+
+class TaskNode(BaseModel):
+    """One node: a task word with its bound parameters; its children once expanded."""
+
+    task: str
+    parameters: dict[str, Any] = Field(default_factory=dict)
+    children: list[TaskNode] = Field(default_factory=list)
+    status: Status = "pending"
+    exchanges: list[int] = Field(default_factory=list)
+    """The ids of the exchanges that tried to expand it (the last one produced its children)."""
+    findings: list[str] = Field(default_factory=list)
+    """Why it failed, or what its accepted reply left to note (aliases resolved, defaults used)."""
+    format_ok: bool | None = None
+    parameters_ok: bool | None = None
+
+
+class Usage(BaseModel):
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+
+
+class ReplyRecord(BaseModel):
+    """A reply as `Reply.to_dict()` writes it, so that `replay:RUN.json` answers from the run file."""
+
+    text: str
+    model: str
+    usage: Usage = Field(default_factory=Usage)
+    latency_s: float = 0.0
+    cached: bool = False
+    meta: dict[str, Any] = Field(default_factory=dict)
+
+
+class Exchange(BaseModel):
+    """One answered LLM call: what was sent, what came back and what checking it found.
+
+    `key` is the request's content hash (`request_key`), by which `replay:` finds the reply."""
+
+    id: int
+    node: str
+    attempt: int
+    key: str
+    messages: list[dict[str, str]]
+    reply: ReplyRecord
+    warnings: list[str] = Field(default_factory=list)
+    findings: list[str] = Field(default_factory=list)
+    notes: list[str] = Field(default_factory=list)
+    accepted: bool = False
+    started_s: float = 0.0
+    """When the call started, in seconds since the engine started."""
+
+
+class Failure(BaseModel):
+    """A call that got no reply (the server failed after the backend's retries)."""
+
+    node: str
+    attempt: int
+    messages: list[dict[str, str]]
+    error: str
+    started_s: float = 0.0
+
+
+class Run(BaseModel):
+    """A planning run: the forest, every exchange, and why it stopped early (if it did)."""
+
+    version: int = RUN_VERSION
+    kb_hash: str
+    problem: str
+    llm: str
+    tree: list[TaskNode] = Field(default_factory=list)
+    exchanges: list[Exchange] = Field(default_factory=list)
+    failures: list[Failure] = Field(default_factory=list)
+    stopped: list[str] = Field(default_factory=list)
+    """Bounds hit (depth, calls, tokens), each with a message."""
+
+    def walk(self) -> Iterator[tuple[TaskNode, str, int]]:
+        """Every node in pre-order with its path (`LOAD/4:PlanAssembly`) and its depth (roots: 0)."""
+        stack = [
+            (root, root.task if len(self.tree) == 1 else f"{i}:{root.task}", 0) for i, root in enumerate(self.tree, 1)
+        ]
+        stack.reverse()
+        while stack:
+            node, path, depth = stack.pop()
+            yield node, path, depth
+            kids = [(c, f"{path}/{i}:{c.task}", depth + 1) for i, c in enumerate(node.children, 1)]
+            stack.extend(reversed(kids))
+
+    def leaves(self) -> list[dict[str, Any]]:
+        """The executable sequence so far: the leaves in order, in the paper's output format."""
+        return [{"action": n.task, "parameters": dict(n.parameters)} for n, _, _ in self.walk() if n.status == "leaf"]
+
+    def reopen(self) -> int:
+        """Make failed nodes pending again (to resume with other bounds or another model); how many."""
+        failed = [node for node, _, _ in self.walk() if node.status == "failed"]
+        for node in failed:
+            node.status, node.findings = "pending", []
+        self.stopped = []
+        return len(failed)
+
+    @property
+    def complete(self) -> bool:
+        """Every node is expanded or an action."""
+        return bool(self.tree) and all(n.status in ("expanded", "leaf") for n, _, _ in self.walk())
+
+    @property
+    def tokens(self) -> int:
+        return sum(e.reply.usage.prompt_tokens + e.reply.usage.completion_tokens for e in self.exchanges)
+
+    def save(self, path: str | Path) -> None:
+        """Write the run file (atomically: a temporary file, then a rename)."""
+        path = Path(path)
+        temporary = path.with_name(path.name + ".tmp")
+        temporary.write_text(self.model_dump_json(indent=1) + "\n", encoding="utf-8")
+        temporary.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Run:
+        """Read a run file; a missing, malformed or foreign file is a `RunFileError` naming it."""
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as error:
+            raise RunFileError(f"{path}: cannot read the run file ({error.strerror or error})") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as error:
+            raise RunFileError(f"{path}:{error.lineno}:{error.colno}: the run file is not JSON: {error.msg}") from None
+        try:
+            return cls.model_validate(data)
+        except ValidationError as error:
+            first = error.errors()[0]
+            where = ".".join(str(p) for p in first["loc"])
+            raise RunFileError(f"{path}: not a run file: at `{where}`: {first['msg']}") from None
+
+
+def kb_hash(kb: ir.KnowledgeBase) -> str:
+    """The sha256 of the knowledge base's IR: a run resumes only against the same knowledge base."""
+    return hashlib.sha256(kb.model_dump_json().encode("utf-8")).hexdigest()

@@ -1,0 +1,186 @@
+"""Checking one parsed LLM reply that expands a task node, with messages fit to quote in a repair prompt.
+
+A reply is `{"subtask_sequence": [{"action": WORD, "parameters": {...}}, ...]}`. It must name only
+possible subtasks of the node's task, spell one of the task's `sequence` patterns, give each
+subtask the parameters of its signature with values of the right types, name the problem's
+objects (an alias is resolved to its object and noted), and agree with the arguments the pattern
+binds to the parent's values. `null` for a parameter with a default means the default.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from thinknet_dsl.diagnostics import did_you_mean
+from thinknet_dsl.model import ir
+from thinknet_dsl.model.calls import bind_arguments
+from thinknet_dsl.model.patterns import Automaton, compile_patterns
+from thinknet_dsl.verify.findings import Where
+from thinknet_dsl.verify.objects import Objects, bind_call
+from thinknet_dsl.verify.plan import quote
+
+
+@dataclass(frozen=True)
+class Child:
+    """One subtask of a valid reply: its word and its parameter values (objects by name, defaults filled)."""
+
+    task: str
+    parameters: dict[str, Any]
+
+
+@dataclass
+class Validation:
+    """What checking a reply found. `format_ok` and `parameters_ok` are the paper's per-node facts."""
+
+    children: list[Child] = field(default_factory=list)
+    findings: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    format_ok: bool = True
+    parameters_ok: bool = True
+
+    @property
+    def ok(self) -> bool:
+        return not self.findings
+
+
+def pattern_bindings(kb: ir.KnowledgeBase, word: ir.Word) -> dict[str, tuple[str, Any]]:
+    """What a pattern word fixes of its callee: param -> ("parent", parent param) or ("literal", value)."""
+    callee = kb.word(word.call.name)
+    if callee is None:
+        return {}
+    out: dict[str, tuple[str, Any]] = {}
+    for name, value in bind_arguments(callee.name, callee.params, word.call.args).values.items():
+        if isinstance(value, ir.ObjectValue):
+            if value.name != ir.UNBOUND:
+                out[name] = ("parent", value.name)
+        else:
+            out[name] = ("literal", value.value)
+    return out
+
+
+def _shape(reply: Any) -> tuple[list[tuple[int, str, dict]], list[str]]:
+    """The (step number, action, parameters) steps of `reply`, and what is wrong with its shape."""
+    if not isinstance(reply, dict) or "subtask_sequence" not in reply:
+        return [], ['the reply must be a JSON object with a "subtask_sequence" list']
+    sequence = reply["subtask_sequence"]
+    if not isinstance(sequence, list):
+        return [], ['"subtask_sequence" must be a list of {"action", "parameters"} objects']
+    steps, problems = [], []
+    for index, item in enumerate(sequence, 1):
+        if not isinstance(item, dict) or not isinstance(item.get("action"), str):
+            problems.append(f'step {index}: expected an object with an "action" name and "parameters"')
+            continue
+        parameters = item.get("parameters", {})
+        if parameters is None:
+            parameters = {}
+        if not isinstance(parameters, dict):
+            problems.append(f'step {index} `{item["action"]}`: "parameters" must be an object')
+            continue
+        steps.append((index, item["action"], parameters))
+    return steps, problems
+
+
+class ReplyValidator:
+    """Validates replies against one knowledge base and problem."""
+
+    def __init__(self, kb: ir.KnowledgeBase, problem: ir.Problem) -> None:
+        self.kb = kb
+        self.objects = Objects(kb, problem)
+        self._automata: dict[str, Automaton] = {}
+
+    def automaton(self, task: str) -> Automaton:
+        if task not in self._automata:
+            self._automata[task] = compile_patterns(self.kb.tasks[task].sequences)
+        return self._automata[task]
+
+    def validate(self, task: str, values: Mapping[str, Any], reply: Any) -> Validation:
+        """Check `reply` expanding node `task` whose parameters are `values`."""
+        decl = self.kb.tasks[task]
+        result = Validation()
+        steps, problems = _shape(reply)
+        result.findings += problems
+        possible = [s.name for s in decl.subtasks]
+        for index, action, _ in steps:
+            if action not in possible:
+                hint = did_you_mean(action, possible)
+                listed = ", ".join(f"`{n}`" for n in possible)
+                result.findings.append(
+                    f"step {index}: `{action}` is not a possible subtask of `{task}`"
+                    + (f"; {hint}" if hint else f" (possible: {listed})")
+                )
+        names = [action for _, action, _ in steps]
+        mismatch = self.automaton(task).explain(names)
+        if mismatch is not None and not problems:
+            result.findings.append(f"the sequence does not fit a pattern of `{task}`: {mismatch}")
+        result.format_ok = not result.findings
+        before = len(result.findings)
+        for index, action, parameters in steps:
+            word = self.kb.word(action)
+            if word is not None and action in possible:
+                result.children.append(Child(action, self._parameters(index, word, parameters, result)))
+        if result.format_ok:
+            self._agree(task, values, result)
+        result.parameters_ok = len(result.findings) == before
+        if not result.ok:
+            result.children = []
+        return result
+
+    def _parameters(self, index: int, word: ir.TaskWord, given: dict, result: Validation) -> dict[str, Any]:
+        label = f"step {index} `{word.name}`"
+        filled = dict(given)
+        reported = []  # the params found missing here, which `bind_call` would report again
+        for param in word.params:
+            if given.get(param.name) is not None:
+                continue
+            if param.default is not None:
+                filled[param.name] = param.default
+                continue
+            reported.append(param.span)
+            if param.name in given:
+                result.findings.append(f"{label}: `{param.name}` is null, but it has no default: give a value")
+            else:
+                result.findings.append(f"{label}: required parameter `{param.name}` is missing")
+        present = {k: v for k, v in filled.items() if v is not None}
+        bound = bind_call(self.objects, word, present, Where(label, step=index))
+        for finding in bound.findings:
+            if finding.diagnostic.span is not None and finding.diagnostic.span in reported:
+                continue
+            text = finding.diagnostic.message + (f" ({finding.diagnostic.help})" if finding.diagnostic.help else "")
+            (result.findings if finding.is_error else result.notes).append(text)
+        return {**present, **bound.values}
+
+    def _conflicts(self, task: str, values: Mapping[str, Any], child: Child, word: ir.Word) -> list[str]:
+        """How `child` breaks what pattern word `word` binds: to the parent's values or to literals."""
+        out = []
+        for param, (kind, source) in pattern_bindings(self.kb, word).items():
+            wanted = values.get(source) if kind == "parent" else source
+            if wanted is None or param not in child.parameters or child.parameters[param] == wanted:
+                continue
+            origin = f"the parent's `{source}`" if kind == "parent" else "a literal"
+            out.append(
+                f"`{param}` is {quote(child.parameters[param])}, but the pattern of `{task}` binds it to {origin}: "
+                f"use {quote(wanted)}"
+            )
+        return out
+
+    def _agree(self, task: str, values: Mapping[str, Any], result: Validation) -> None:
+        """Some alignment of the children to the patterns agrees with every binding; else report one's conflicts."""
+        automaton = self.automaton(task)
+        words = [position.word for position in automaton.positions]
+        current = {automaton.start}
+        for child in result.children:
+            current = {
+                q
+                for p in current
+                for q in automaton.transitions[p].get(child.task, ())
+                if not self._conflicts(task, values, child, words[q])
+            }
+        if current & automaton.accepting:
+            return
+        match = automaton.match([c.task for c in result.children])
+        assert match is not None, "the children fit the patterns"
+        for index, (child, word) in enumerate(zip(result.children, match.words, strict=True), 1):
+            label = f"step {index} `{child.task}`"
+            result.findings += [f"{label}: {c}" for c in self._conflicts(task, values, child, word)]
