@@ -80,6 +80,26 @@ def _refuse_errors(compilation, outcome: str, fmt: str = "text", code: int | Non
     sys.exit(code if code is not None else EXIT_USAGE if _is_io_failure(errors) else EXIT_FINDINGS)
 
 
+def _usable(
+    file: Path,
+    cache_dir: Path | None,
+    no_cache: bool,
+    outcome: str,
+    *,
+    problem: str | None = None,
+    fmt: str = "text",
+    code: int | None = None,
+):
+    """The compilation of FILE for a command that needs it free of errors (and declaring
+    `problem`, when given); otherwise print why and exit."""
+    compilation = _compile(file, cache_dir, no_cache)
+    _refuse_errors(compilation, outcome, fmt, code)
+    if problem is not None and problem not in compilation.kb.problems:
+        hint = did_you_mean(problem, compilation.kb.problems)
+        _fail(f"`{file}` declares no problem `{problem}`" + (f"; {hint}" if hint else ""))
+    return compilation
+
+
 def _cache_dir(cache_dir: Path | None, no_cache: bool) -> Path | None:
     import os
 
@@ -214,11 +234,7 @@ def compile_command(
         if target not in TARGETS:
             hint = did_you_mean(target, TARGETS)
             _fail(f"unknown target `{target}`" + (f"; {hint}" if hint else f" (choose from {', '.join(TARGETS)})"))
-    compilation = _compile(file, cache_dir, no_cache)
-    _refuse_errors(compilation, "Nothing was written.")
-    if problem is not None and problem not in compilation.kb.problems:
-        hint = did_you_mean(problem, compilation.kb.problems)
-        _fail(f"`{file}` declares no problem `{problem}`" + (f"; {hint}" if hint else ""))
+    compilation = _usable(file, cache_dir, no_cache, "Nothing was written.", problem=problem)
     from thinknet_dsl.backends.errors import BackendError
 
     written: list[Path] = []
@@ -272,9 +288,7 @@ def graph(file: Path, fmt: str, out: Path | None, cache_dir: Path | None, no_cac
     """Draw the task-word graph: may-generate and may-follow edges, recursion marked."""
     from thinknet_dsl.backends.graph import dot, mermaid
 
-    compilation = _compile(file, cache_dir, no_cache)
-    _refuse_errors(compilation, "Nothing was drawn.")
-    text = (mermaid if fmt == "mermaid" else dot)(compilation.kb)
+    text = (mermaid if fmt == "mermaid" else dot)(_usable(file, cache_dir, no_cache, "Nothing was drawn.").kb)
     if out is None:
         click.echo(text, nl=False)
     else:
@@ -301,12 +315,7 @@ def verify_command(
     from thinknet_dsl.verify.report import summary, verify
 
     fmt = "json" if as_json else "text"
-    compilation = _compile(file, cache_dir, no_cache)
-    _refuse_errors(compilation, "Nothing was verified.", fmt, EXIT_USAGE)
-    kb = compilation.kb
-    if problem not in kb.problems:
-        hint = did_you_mean(problem, kb.problems)
-        _fail(f"`{file}` declares no problem `{problem}`" + (f"; {hint}" if hint else ""))
+    kb = _usable(file, cache_dir, no_cache, "Nothing was verified.", problem=problem, fmt=fmt, code=EXIT_USAGE).kb
     if top is not None and top not in kb.tasks:
         hint = did_you_mean(top, kb.tasks)
         _fail(f"`{file}` declares no task `{top}`" + (f"; {hint}" if hint else ""))
@@ -367,12 +376,7 @@ def solve_command(
     no_cache: bool,
 ) -> None:
     """Find a reference plan for a problem of FILE with a symbolic planner, in the paper's output format."""
-    compilation = _compile(file, cache_dir, no_cache)
-    _refuse_errors(compilation, "Nothing was solved.")
-    kb = compilation.kb
-    if problem not in kb.problems:
-        hint = did_you_mean(problem, kb.problems)
-        _fail(f"`{file}` declares no problem `{problem}`" + (f"; {hint}" if hint else ""))
+    kb = _usable(file, cache_dir, no_cache, "Nothing was solved.", problem=problem).kb
     try:
         from thinknet_dsl.backends.planning.solve import PlannerChoiceError, PlanningError, solve
 
@@ -478,12 +482,7 @@ def plan_command(
     from thinknet_dsl.verify.plan import read_plan
     from thinknet_dsl.verify.report import summary, verify
 
-    compilation = _compile(file, cache_dir, no_cache)
-    _refuse_errors(compilation, "Nothing was planned.")
-    kb = compilation.kb
-    if problem not in kb.problems:
-        hint = did_you_mean(problem, kb.problems)
-        _fail(f"`{file}` declares no problem `{problem}`" + (f"; {hint}" if hint else ""))
+    kb = _usable(file, cache_dir, no_cache, "Nothing was planned.", problem=problem).kb
     try:
         run = Run.load(out) if resume else start_run(kb, problem, spec)
         options = {"base_url": base_url, "json_mode": json_mode or None, "timeout": timeout}
