@@ -27,7 +27,7 @@ def test_offline_plans_the_desk_lamp_to_a_verified_plan(run, tmp_path: Path) -> 
     result = run("plan", "--no-cache", str(ASSEMBLY), "--problem", "desk_lamp", "--show", "sequence")
     assert result.exit_code == 0, result.output
     steps = result.stdout.splitlines()
-    assert len(steps) == 21 and steps[0].endswith("LocateParts(parts=[])") and "ReportCompletion" in steps[-1]
+    assert len(steps) == 21 and steps[0].endswith("LocateParts(parts=[])  [camera]") and "ReportCompletion" in steps[-1]
     assert "not an LLM" in result.stderr and "is valid for problem `desk_lamp`" in result.stderr
     saved = json.loads((tmp_path / "run.json").read_text(encoding="utf-8"))
     assert saved["problem"] == "desk_lamp" and saved["tree"][0]["task"] == "LOAD"
@@ -87,3 +87,12 @@ def test_unknown_problem_and_backend_are_usage_errors(run) -> None:
     assert result.exit_code == 2 and "did you mean `desk_lamp`?" in result.stderr
     result = run("plan", "--no-cache", str(ASSEMBLY), "--problem", "desk_lamp", "--llm", "opnai:m")
     assert result.exit_code == 2 and "opnai" in result.stderr
+
+
+def test_the_plan_binds_every_step_to_a_capable_robot(run, tmp_path: Path) -> None:
+    result = run("plan", "--no-cache", str(ASSEMBLY), "--problem", "desk_lamp", "--show", "sequence")
+    assert result.exit_code == 0, result.output
+    robots = {line.split()[1].split("(")[0]: line.rsplit("[", 1)[1].rstrip("]") for line in result.stdout.splitlines()}
+    assert robots["IdentifyPart"] == "camera" and robots["PlacePart"] == "arm"
+    allocation = json.loads((tmp_path / "run.json").read_text(encoding="utf-8"))["allocation"]
+    assert len(allocation) == 21 and all(step["robot"] in ("arm", "camera") for step in allocation)

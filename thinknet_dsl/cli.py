@@ -418,9 +418,11 @@ def _show_tree(run) -> str:
 
 
 def _show_sequence(run) -> str:
-    steps = run.leaves()
+    steps = run.allocation or [{**s, "robot": None} for s in run.leaves()]
     return "".join(
-        f"{i:>3}. {s['action']}({', '.join(f'{k}={v}' for k, v in s['parameters'].items())})\n"
+        f"{i:>3}. {s['action']}({', '.join(f'{k}={v}' for k, v in s['parameters'].items())})"
+        + (f"  [{s['robot']}]" if s["robot"] else "")
+        + "\n"
         for i, s in enumerate(steps, 1)
     )
 
@@ -479,6 +481,7 @@ def plan_command(
     from thinknet_dsl.backends.errors import BackendError
     from thinknet_dsl.llm import LLMError
     from thinknet_dsl.runtime import Limits, Run, RunFileError, create_llm, expand, start_run
+    from thinknet_dsl.runtime.allocate import allocate
     from thinknet_dsl.verify.plan import read_plan
     from thinknet_dsl.verify.report import summary, verify
 
@@ -514,6 +517,10 @@ def plan_command(
         _fail(f"{error} (the run so far is saved in `{out}`)", EXIT_FINDINGS)
     if live:
         click.echo("", err=True)
+    unallocated: list[Diagnostic] = []
+    if run.complete:
+        assignments, unallocated = allocate(kb, run.leaves())
+        run.allocation = [vars(a) for a in assignments]
     run.save(out)
     click.echo(
         {"tree": _show_tree, "sequence": _show_sequence}[show](run)
@@ -534,9 +541,9 @@ def plan_command(
         _echo_diagnostics(diagnostics)
         sys.exit(EXIT_FINDINGS)
     report = verify(kb, kb.problems[problem], read)
-    _echo_diagnostics([f.diagnostic for f in report.findings])
+    _echo_diagnostics([f.diagnostic for f in report.findings] + unallocated)
     click.echo(summary(report), nl=False, err=True)
-    sys.exit(EXIT_OK if report.valid else EXIT_FINDINGS)
+    sys.exit(EXIT_OK if report.valid and not unallocated else EXIT_FINDINGS)
 
 
 if __name__ == "__main__":

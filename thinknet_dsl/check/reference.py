@@ -13,7 +13,7 @@ from thinknet_dsl.check import RULE_DOCS
 from thinknet_dsl.diagnostics import CODES
 from thinknet_dsl.verify.codes import DOCS as VERIFY_DOCS
 
-_FRONT_END_DOCS = {
+_OTHER_DOCS = {
     "TN001": """
         ## What it does
         Reports a file that cannot be read, holds binary data (a NUL byte) or is not UTF-8.
@@ -118,13 +118,28 @@ _FRONT_END_DOCS = {
         ## What it does
         Reports a `type` named like a built-in type: `text`, `int`, `float`, `bool` or `list`.
     """,
+    "TN801": """
+        ## What it does
+        The Allocator of `tnetc plan` found a step that no declared robot lists in its `can`
+        statement. (A knowledge base without any `robot` is not allocated.)
+
+        ## Example
+        ```tnet
+        robot arm { can PickPart }
+        ```
+
+        ## Use instead
+        ```tnet
+        robot arm { can PickPart, PlacePart }
+        ```
+    """,
 }
 
 
 def _body(code: str) -> str:
     if code in RULE_DOCS:
         return RULE_DOCS[code].partition("\n")[2].strip()  # the first line repeats the summary
-    return textwrap.dedent(_FRONT_END_DOCS.get(code) or VERIFY_DOCS.get(code, "")).strip()
+    return textwrap.dedent(_OTHER_DOCS.get(code) or VERIFY_DOCS.get(code, "")).strip()
 
 
 def explain(code: str) -> str:
@@ -142,6 +157,7 @@ _FAMILIES = {
     "TN4": "Problems",
     "TN5": "Examples and tests",
     "TN7": "Plan verification (`tnetc verify`)",
+    "TN8": "The planning runtime (`tnetc plan`)",
 }
 
 

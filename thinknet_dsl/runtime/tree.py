@@ -99,6 +99,8 @@ class Run(BaseModel):
     failures: list[Failure] = Field(default_factory=list)
     stopped: list[str] = Field(default_factory=list)
     """Bounds hit (depth, calls, tokens), each with a message."""
+    allocation: list[dict[str, Any]] = Field(default_factory=list)
+    """The executable steps with the robot each is bound to (`{"step", "action", "parameters", "robot"}`)."""
 
     def walk(self) -> Iterator[tuple[TaskNode, str, int]]:
         """Every node in pre-order with its path (`LOAD/4:PlanAssembly`) and its depth (roots: 0)."""
