@@ -12,9 +12,9 @@ Run: `python bench/expand.py [--problem solar_car] [--delay 0.1] [--concurrency 
    (as asyncio servers such as uvicorn's, hence vLLM's, set): Python's `http.server` writes a
    response's headers and body apart, and with Nagle's algorithm on loopback each call would
    wait ~40 ms more for a delayed ACK; `--nagle` keeps the stub's sockets as they are.
-3. `openai:bench` plans the problem against it three times: uncached (every exchange is a call);
-   through `CachedLLM` over an empty folder (which fills it; identical prompts share one call);
-   through `CachedLLM` over that folder again, which must make no call.
+3. `openai:bench` plans the problem against it four times: uncached (every exchange is a call),
+   first in the process (one-time warm-up included) and again; through `CachedLLM` over an empty
+   folder (which fills it); through `CachedLLM` over that folder again, which must make no call.
 
 Reported: nodes, tree depth, call levels (sequential rounds of calls, the deepest expanded node's
 depth + 1), calls the server received, wall time of `expand` against levels × delay (the engine
@@ -156,7 +156,9 @@ def prompt_sizes(requests: list[Any]) -> dict[str, Any]:
     if not sizes:
         return {"calls": 0}
     mean = sum(sizes) / len(sizes)
+    bodies = [len(json.dumps(r.body, ensure_ascii=False)) for r in requests]
     return {
+        "body_mean": round(sum(bodies) / len(bodies)),
         "calls": len(sizes),
         "mean": round(mean),
         "min": min(sizes),
@@ -190,6 +192,7 @@ async def bench(
         runs = {}
         for name, llm in (
             ("uncached", lambda: chat()),
+            ("uncached 2", lambda: chat()),
             ("cache cold", lambda: CachedLLM(chat(), cache)),
             ("cache warm", lambda: CachedLLM(chat(), cache)),
         ):
@@ -236,13 +239,17 @@ def show(results: dict[str, Any]) -> str:
         "",
         f"prompt characters per call (messages, uncached run, {p['calls']} calls): mean {p['mean']}, "
         f"min {p['min']}, max {p['max']}; the paper's hand-written prompt: ~{PAPER_PROMPT_CHARS} every call "
-        f"(mean is {p['mean_vs_paper']:.0%} of it)",
+        f"(mean is {p['mean_vs_paper']:.0%} of it); whole JSON body with the reply schema: mean {p['body_mean']}",
     ]
     cold, warm = results["runs"]["cache cold"], results["runs"]["cache warm"]
     verdict = "no call" if warm["calls"] == 0 else f"{warm['calls']} calls (expected none)"
     lines.append(f"second run from the cache (filled by the cold run's {cold['calls']} calls): {verdict}")
-    ratio = results["runs"]["uncached"]["ratio"]
-    lines.append(f"wall / (levels × delay), uncached: {ratio:.2f} (target ≤ {TARGET})")
+    first, again = results["runs"]["uncached"]["ratio"], results["runs"]["uncached 2"]["ratio"]
+    if first is not None and again is not None:
+        lines.append(
+            f"wall / (levels × delay), uncached: {first:.2f} first in the process, {again:.2f} again "
+            f"(target ≤ {TARGET})"
+        )
     return "\n".join(lines)
 
 

@@ -96,3 +96,26 @@ def test_the_plan_binds_every_step_to_a_capable_robot(run, tmp_path: Path) -> No
     assert robots["IdentifyPart"] == "camera" and robots["PlacePart"] == "arm"
     allocation = json.loads((tmp_path / "run.json").read_text(encoding="utf-8"))["allocation"]
     assert len(allocation) == 21 and all(step["robot"] in ("arm", "camera") for step in allocation)
+
+
+ROUTED = """
+predicate done
+action Act { effect done }
+task Sub { subtasks Act  sequence Act }
+task Top { subtasks Sub  sequence Sub }
+manager Top
+planner cheap { tasks Sub  model "small-model" }
+problem p { goal { done } }
+"""
+
+
+def test_a_planner_group_with_its_own_model_gets_its_nodes(run, tmp_path: Path) -> None:
+    (tmp_path / "kb.tnet").write_text(ROUTED, encoding="utf-8")
+    top = json.dumps({"subtask_sequence": [{"action": "Sub", "parameters": {}}]})
+    sub = json.dumps({"subtask_sequence": [{"action": "Act", "parameters": {}}]})
+    with OpenAIStub([reply(top), reply(sub)]) as stub:
+        result = run(
+            "plan", "--no-cache", "kb.tnet", "--problem", "p", "--llm", "openai:big-model", "--base-url", stub.base_url
+        )
+    assert result.exit_code == 0, result.output
+    assert [r.body["model"] for r in stub.requests] == ["big-model", "small-model"]

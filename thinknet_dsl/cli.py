@@ -482,6 +482,7 @@ def plan_command(
     from thinknet_dsl.llm import LLMError
     from thinknet_dsl.runtime import Limits, Run, RunFileError, create_llm, expand, start_run
     from thinknet_dsl.runtime.allocate import allocate
+    from thinknet_dsl.runtime.route import planner_llms
     from thinknet_dsl.verify.plan import read_plan
     from thinknet_dsl.verify.report import summary, verify
 
@@ -490,6 +491,7 @@ def plan_command(
         run = Run.load(out) if resume else start_run(kb, problem, spec)
         options = {"base_url": base_url, "json_mode": json_mode or None, "timeout": timeout}
         llm = create_llm(spec, kb=kb, problem=problem, templates=templates, **options)
+        planners = planner_llms(kb, spec, **options)
     except (RunFileError, LLMError) as error:
         _fail(str(error))
     if spec.strip().lower() == "offline":
@@ -508,7 +510,9 @@ def plan_command(
 
     limits = Limits(max_depth=max_depth, max_calls=max_calls, max_tokens=max_tokens, retries=retries)
     try:
-        run = asyncio.run(expand(kb, run, llm, limits=limits, templates=templates, progress=progress))
+        run = asyncio.run(
+            expand(kb, run, llm, limits=limits, templates=templates, progress=progress, planners=planners)
+        )
     except KeyboardInterrupt:
         run.save(out)
         _fail(f"interrupted; the run is saved in `{out}`: continue with `--resume`", EXIT_FINDINGS)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,8 +71,10 @@ class _Engine:
         limits: Limits,
         templates: Path | None,
         progress: Callable[[Run], None] | None,
+        planners: Mapping[str, LLM],
     ) -> None:
         self.kb, self.run, self.llm, self.limits, self.progress = kb, run, llm, limits, progress
+        self.planners = planners
         problem = find_problem(kb, run.problem)
         assert problem is not None
         self.prompts = PromptEmitter(kb, run.problem, templates)
@@ -138,7 +140,7 @@ class _Engine:
             started = time.perf_counter()
             request = Request(tuple(messages), schema=schema, schema_name=f"expand_{node.task}", node=path)
             try:
-                reply = await self.llm.complete(request)
+                reply = await self.planners.get(node.task, self.llm).complete(request)
             except LLMError as error:
                 failure = Failure(
                     node=path,
@@ -209,11 +211,13 @@ async def expand(
     limits: Limits | None = None,
     templates: Path | None = None,
     progress: Callable[[Run], None] | None = None,
+    planners: Mapping[str, LLM] | None = None,
 ) -> Run:
     """Expand every pending node of `run` (a new or a loaded one) in place, and return it.
 
     `progress` is called with the run after each exchange (e.g. to show progress or save the file).
+    `planners` maps task words to the LLM of the planner that owns them (default: `llm`).
     Raises `RunFileError` if `run` was made with another knowledge base."""
     if run.kb_hash != kb_hash(kb):
         raise RunFileError("the run was made with another knowledge base (its hash differs): start a new run")
-    return await _Engine(kb, run, llm, limits or Limits(), templates, progress).expand()
+    return await _Engine(kb, run, llm, limits or Limits(), templates, progress, planners or {}).expand()
