@@ -119,3 +119,16 @@ def test_a_planner_group_with_its_own_model_gets_its_nodes(run, tmp_path: Path) 
         )
     assert result.exit_code == 0, result.output
     assert [r.body["model"] for r in stub.requests] == ["big-model", "small-model"]
+
+
+def test_offline_without_the_planners_says_what_to_install(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; sys.modules['unified_planning'] = None; from thinknet_dsl.cli import main; "
+        f"sys.argv = ['tnetc', 'plan', '--no-cache', {str(ASSEMBLY)!r}, '--problem', 'desk_lamp']; main()"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, check=False)
+    assert done.returncode == 2
+    assert "pip install 'thinknet-dsl[planners]'" in done.stderr and "Traceback" not in done.stderr

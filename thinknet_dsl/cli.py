@@ -494,6 +494,8 @@ def plan_command(
         planners = planner_llms(kb, spec, **options)
     except (RunFileError, LLMError) as error:
         _fail(str(error))
+    except ImportError:  # `offline` plans with the planners
+        _fail(PLANNERS_MISSING)
     if spec.strip().lower() == "offline":
         click.echo(
             "Using `offline`: a symbolic stand-in that answers from a planner's decomposition, not an LLM.", err=True
@@ -516,6 +518,8 @@ def plan_command(
     except KeyboardInterrupt:
         run.save(out)
         _fail(f"interrupted; the run is saved in `{out}`: continue with `--resume`", EXIT_FINDINGS)
+    except ImportError:  # `offline` and the final verification need the planners
+        _fail(PLANNERS_MISSING)
     except (BackendError, LLMError, RunFileError) as error:
         run.save(out)
         _fail(f"{error} (the run so far is saved in `{out}`)", EXIT_FINDINGS)
