@@ -100,6 +100,28 @@ def _usable(
     return compilation
 
 
+def stdout_or_file(what: str) -> Callable:
+    """The `-o/--out` option of a command that prints `what` unless told to write a file."""
+    return click.option(
+        "-o",
+        "--out",
+        type=click.Path(dir_okay=False, path_type=Path),
+        default=None,
+        help=f"Write the {what} here instead of standard output.",
+    )
+
+
+def _emit_text(text: str, out: Path | None) -> None:
+    """Print `text`, or write it to `out`; a failed write is a usage error."""
+    if out is None:
+        click.echo(text, nl=False)
+        return
+    try:
+        out.write_text(text, encoding="utf-8")
+    except OSError as error:
+        _fail(f"cannot write `{out}`: {error.strerror or error}")
+
+
 def _cache_dir(cache_dir: Path | None, no_cache: bool) -> Path | None:
     import os
 
@@ -276,26 +298,14 @@ def import_command(source: Path, out: Path) -> None:
 @main.command()
 @click.argument("file", type=click.Path(path_type=Path))
 @click.option("--format", "fmt", type=click.Choice(["mermaid", "dot"]), default="mermaid", show_default=True)
-@click.option(
-    "-o",
-    "--out",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Write the graph here instead of standard output.",
-)
+@stdout_or_file("graph")
 @with_cache_options
 def graph(file: Path, fmt: str, out: Path | None, cache_dir: Path | None, no_cache: bool) -> None:
     """Draw the task-word graph: may-generate and may-follow edges, recursion marked."""
     from thinknet_dsl.backends.graph import dot, mermaid
 
     text = (mermaid if fmt == "mermaid" else dot)(_usable(file, cache_dir, no_cache, "Nothing was drawn.").kb)
-    if out is None:
-        click.echo(text, nl=False)
-    else:
-        try:
-            out.write_text(text, encoding="utf-8")
-        except OSError as error:
-            _fail(f"cannot write `{out}`: {error.strerror or error}")
+    _emit_text(text, out)
 
 
 @main.command(name="verify")
@@ -356,13 +366,7 @@ def verify_command(
     help="Seconds the planner may search.",
 )
 @click.option("--depth", type=click.IntRange(min=0), default=None, help="The deepest decomposition aries tries.")
-@click.option(
-    "-o",
-    "--out",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Write the plan here instead of standard output.",
-)
+@stdout_or_file("plan")
 @with_cache_options
 def solve_command(
     file: Path,
@@ -389,13 +393,7 @@ def solve_command(
         _fail(str(error), EXIT_FINDINGS)
     _echo_diagnostics(diagnostics)
     text = json.dumps(plan, indent=2, ensure_ascii=False) + "\n"
-    if out is None:
-        click.echo(text, nl=False)
-    else:
-        try:
-            out.write_text(text, encoding="utf-8")
-        except OSError as error:
-            _fail(f"cannot write `{out}`: {error.strerror or error}")
+    _emit_text(text, out)
     steps = len(plan["subtask_sequence"])
     click.echo(f"Plan for `{problem}` by {plan['planner']}: {steps} step(s).", err=True)
 

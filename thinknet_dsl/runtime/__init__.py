@@ -2,7 +2,7 @@
 
 from thinknet_dsl.runtime.expand import Limits, expand, repair_prompt, start_run
 from thinknet_dsl.runtime.offline import Offline, create_llm
-from thinknet_dsl.runtime.tree import Exchange, Failure, ReplyRecord, Run, RunFileError, TaskNode, kb_hash
+from thinknet_dsl.runtime.tree import Exchange, Failure, Run, RunFileError, TaskNode, kb_hash
 from thinknet_dsl.runtime.validate import Child, ReplyValidator, Validation
 
 __all__ = [
@@ -11,7 +11,6 @@ __all__ = [
     "Failure",
     "Limits",
     "Offline",
-    "ReplyRecord",
     "ReplyValidator",
     "Run",
     "RunFileError",

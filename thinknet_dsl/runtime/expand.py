@@ -22,7 +22,7 @@ from thinknet_dsl.backends.schema import ReplySchemas, find_problem
 from thinknet_dsl.llm.base import LLM, LLMError, Message, Reply, Request, request_key
 from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
 from thinknet_dsl.model import ir
-from thinknet_dsl.runtime.tree import Exchange, Failure, ReplyRecord, Run, RunFileError, TaskNode, kb_hash
+from thinknet_dsl.runtime.tree import Exchange, Failure, Run, RunFileError, TaskNode, kb_hash
 from thinknet_dsl.runtime.validate import ReplyValidator, Validation
 from thinknet_dsl.verify.decompose import default_top, start_values
 
@@ -107,7 +107,7 @@ class _Engine:
             attempt=attempt,
             key=request_key(request),
             messages=_messages(request),
-            reply=ReplyRecord.model_validate(reply.to_dict()),
+            reply=reply,
             started_s=self.since(started),
             **fields,
         )

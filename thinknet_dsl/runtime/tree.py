@@ -17,6 +17,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field, ValidationError
 
+from thinknet_dsl.llm.base import Reply
 from thinknet_dsl.model import ir
 
 Status = Literal["pending", "expanded", "failed", "leaf"]
@@ -42,22 +43,6 @@ class TaskNode(BaseModel):
     parameters_ok: bool | None = None
 
 
-class Usage(BaseModel):
-    prompt_tokens: int = 0
-    completion_tokens: int = 0
-
-
-class ReplyRecord(BaseModel):
-    """A reply as `Reply.to_dict()` writes it, so that `replay:RUN.json` answers from the run file."""
-
-    text: str
-    model: str
-    usage: Usage = Field(default_factory=Usage)
-    latency_s: float = 0.0
-    cached: bool = False
-    meta: dict[str, Any] = Field(default_factory=dict)
-
-
 class Exchange(BaseModel):
     """One answered LLM call: what was sent, what came back and what checking it found.
 
@@ -68,7 +53,7 @@ class Exchange(BaseModel):
     attempt: int
     key: str
     messages: list[dict[str, str]]
-    reply: ReplyRecord
+    reply: Reply  # the LLM layer's own record, stored as `Reply.to_dict()` writes it (replay reads it back)
     warnings: list[str] = Field(default_factory=list)
     findings: list[str] = Field(default_factory=list)
     notes: list[str] = Field(default_factory=list)
