@@ -132,7 +132,27 @@ def _cache_dir(cache_dir: Path | None, no_cache: bool) -> Path | None:
     return cache_dir or Path(os.environ.get("TNETC_CACHE_DIR") or DEFAULT_CACHE_DIR)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Commands(click.Group):
+    """The group of `tnetc`'s commands; those of `ELSEWHERE` are imported only when used or listed."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted([*super().list_commands(ctx), *ELSEWHERE])
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in ELSEWHERE:
+            return super().get_command(ctx, name)
+        import importlib
+
+        module, attribute = ELSEWHERE[name].split(":")
+        return getattr(importlib.import_module(module), attribute)
+
+
+ELSEWHERE: dict[str, str] = {
+    # command name: "module:click command", one line per command defined outside this module
+}
+
+
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="thinknet-dsl", prog_name="tnetc")
 def main() -> None:
     """tnetc: compile expert task knowledge (.tnet) to LLM prompts, schemas and planning files."""
