@@ -27,8 +27,11 @@ DOCS: dict[str, str] = {
     "TN703": """
         ## What it does
         Reports an object parameter whose value is no object of the problem: neither an object's
-        name (`bowl_2` for `bowl: bowl[3]`) nor an alias of one. An alias of a counted
-        declaration stands for several objects and is refused.
+        name (`bowl_2` for `bowl: bowl[3]`) nor an alias of one, nor another spelling of either
+        (case, blanks, `_`, `-` and `[n]` do not matter: `"Bowl 2"` is `bowl_2`). Counts are
+        enforced: the name, a plural or an alias of a counted declaration stands for several
+        objects and is refused, and so is a copy beyond the count (`bowl 4`), with the copies
+        there are.
 
         ## Use instead
         Name one object of the problem; the help line suggests the closest one.
@@ -79,8 +82,9 @@ DOCS: dict[str, str] = {
     """,
     "TN710": """
         ## What it does
-        Notes that a plan names an object by one of its aliases (`"lead wire"` for `wire`); the
-        object is used, and nothing is wrong.
+        Notes that a plan names an object other than by its own name: by an alias (`"lead wire"`
+        for `wire`) or another spelling (`"Bowl 2"` or `bowl[2]` for `bowl_2`); the object is
+        used, and nothing is wrong.
     """,
     "TN711": """
         ## What it does

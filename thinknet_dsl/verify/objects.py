@@ -1,14 +1,18 @@
 """Grounding calls in a problem: objects by name or alias, and the parameters a call gives.
 
-A plan names objects as the LLM wrote them: by name (`wire`, `bowl_2`) or by an alias
-(`"lead wire"`); an alias of one object is resolved to it (and reported, TN710), an alias of a
-counted declaration (`screw: part[4] aka "screw"`) stands for several objects and is refused.
+A plan names objects as the LLM wrote them: by name (`wire`, `bowl_2`), by an alias
+(`"lead wire"`), or by another spelling of either (`"Bowl 2"`, `bowl[2]`, `"metal bracket 3"`:
+case, blanks, `_`, `-` and `[n]` do not matter). A name other than the object's own is resolved to
+it and noted (TN710). Counts are enforced: the name or an alias of a counted declaration
+(`screw: part[4] aka "screw"`) stands for several objects and is refused, and so is a copy
+beyond the count (`screw 5`), with the copies there are.
 Values that only an LLM fills in (text, numbers, lists) may be left out of a call: a planner's
 plan never carries them. Object parameters without a default must be given.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -25,12 +29,24 @@ def is_object_type(kb: ir.KnowledgeBase, ref: ir.TypeRef) -> bool:
     return ref.name in kb.types
 
 
+_SEPARATORS = re.compile(r"[\s_\-]+")
+_COPY = re.compile(r"^(?P<group>.*?) ?#?(?P<index>[0-9]+)$")
+
+
+def spelling(name: str) -> str:
+    """A name as compared loosely: lower case, `[n]` as ` n`, blanks, `_` and `-` as one blank."""
+    return _SEPARATORS.sub(" ", re.sub(r"\[([0-9]+)\]", r" \1", name.lower())).strip()
+
+
 @dataclass(frozen=True)
 class Lookup:
-    """What a name stands for: one object (perhaps through an alias), several, or none."""
+    """What a name stands for: one object (`alias` when the name is not the object's own), several
+    objects (a whole counted declaration), or none; `beyond` is the copy number that exceeds the
+    count of the declaration in `objects`."""
 
     objects: tuple[str, ...]
     alias: bool = False
+    beyond: int | None = None
 
 
 class Objects:
@@ -41,6 +57,7 @@ class Objects:
         self.problem = problem
         self.types = {name: decl.type.name for name, decl in problem.instances().items()}
         self.aliases: dict[str, tuple[str, ...]] = {}
+        self.spellings: dict[str, tuple[str, ...]] = {}  # by `spelling`: names, aliases, counted groups
         for decl in problem.objects:
             names = (
                 (decl.name,)
@@ -49,11 +66,35 @@ class Objects:
             )
             for alias in decl.aliases:
                 self.aliases.setdefault(alias, names)
+            for label in (decl.name, *decl.aliases):
+                self._spell(label, names)
+        for name in self.types:
+            self._spell(name, (name,))
+
+    def _spell(self, label: str, names: tuple[str, ...]) -> None:
+        """Add a loose spelling; one that two objects share stands for both."""
+        known = self.spellings.setdefault(spelling(label), names)
+        if known != names:
+            self.spellings[spelling(label)] = (*known, *(n for n in names if n not in known))
 
     def lookup(self, name: str) -> Lookup:
         if name in self.types:
             return Lookup((name,))
-        return Lookup(self.aliases.get(name, ()), alias=True)
+        if name in self.aliases:
+            return Lookup(self.aliases[name], alias=True)
+        loose = spelling(name)
+        if loose in self.spellings:
+            return Lookup(self.spellings[loose], alias=True)
+        if loose.endswith("s") and len(self.spellings.get(loose[:-1], ())) > 1:  # "brackets"
+            return Lookup(self.spellings[loose[:-1]], alias=True)
+        copy = _COPY.match(loose)
+        group = self.spellings.get(copy["group"], ()) if copy else ()
+        if copy is None or len(group) < 2:
+            return Lookup((), alias=True)
+        index = int(copy["index"])
+        if 1 <= index <= len(group):
+            return Lookup((group[index - 1],), alias=True)
+        return Lookup(group, alias=True, beyond=index)
 
     def of_type(self, type_name: str) -> list[str]:
         return [name for name, kind in self.types.items() if self.kb.is_subtype(kind, type_name)]
@@ -110,13 +151,18 @@ class _Binder:
             )
             return value
         if len(found.objects) > 1:
-            names = ", ".join(f"`{n}`" for n in found.objects[:_LISTED])
-            message = f'`{param.name}` names "{value}", an alias of {len(found.objects)} objects of {problem}: {names}'
-            self.report("TN703", message, param.span, "name one object: one step per object", object=value)
+            count, names = len(found.objects), ", ".join(f"`{n}`" for n in found.objects[:_LISTED])
+            if found.beyond is not None:
+                message = f'`{param.name}` names "{value}", but {problem} has only {count} of them: {names}'
+                help = "name one of these objects"
+            else:
+                message = f'`{param.name}` names "{value}", which stands for {count} objects of {problem}: {names}'
+                help = "name one object: one step per object"
+            self.report("TN703", message, param.span, help, object=value)
             return value
         name = found.objects[0]
         if found.alias:
-            self.report("TN710", f'"{value}" is taken as object `{name}` (one of its aliases)', param.span, object=name)
+            self.report("TN710", f'"{value}" is taken as object `{name}`', param.span, object=name)
         kind = self.objects.types[name]
         if not self.objects.kb.is_subtype(kind, expected):
             message = f"`{param.name}` expects an object of type `{expected}`, but `{name}` is a `{kind}`"
