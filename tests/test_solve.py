@@ -236,9 +236,40 @@ def test_unreachable_goal_gives_a_clear_message(tmp_path: Path) -> None:
     assert code == 1 and "within depth 3 (raise --depth)" in err
 
 
-def test_depth_bound_is_passed_to_aries() -> None:
-    code, _, err = invoke(str(ASSEMBLY), "--problem", "desk_lamp", "--hierarchical", "--depth", "1")
-    assert code == 1 and "`aries` found no plan for `desk_lamp` within depth 1" in err
+def test_a_depth_bound_below_what_the_goals_need_is_refused_without_planning() -> None:
+    start = time.monotonic()
+    code, _, err = invoke(str(ASSEMBLY), "--problem", "solar_car", "--hierarchical", "--depth", "5")
+    assert code == 1
+    assert "`solar_car` has no plan within depth 5: its goals on `attached` need a task tree at least 6 deep" in err
+    assert time.monotonic() - start < 5  # Aries would take minutes to prove it
+
+
+def shallowest_of(kb: ir.KnowledgeBase, problem: ir.Problem) -> tuple[int, str] | None:
+    from thinknet_dsl.backends.planning.depth import shallowest
+    from thinknet_dsl.backends.planning.hierarchy import compile_hierarchy
+    from thinknet_dsl.verify.decompose import default_top
+
+    return shallowest(kb, compile_hierarchy(kb), problem, default_top(kb, problem))
+
+
+@pytest.mark.parametrize(("parts", "depth"), [(1, 4), (6, 4), (7, 5), (24, 5), (25, 6), (27, 6)])
+def test_the_counting_bound_follows_how_many_parts_one_tree_level_can_mount(kbs: dict, parts: int, depth: int) -> None:
+    """LOAD > PlanAssembly > AssembleParts > PlacePart mounts at most 6 parts at depth 4; one
+    level more of PlanAssembly{2,4} at most 4 x 6 = 24; 25 or more need a third level."""
+    kb = kbs["assembly"]
+    solar = kb.problems["solar_car"]
+    attached = [a for a in solar.goal if a.predicate == "attached"]
+    assert len(attached) == 27
+    problem = solar.model_copy(update={"goal": tuple(attached[:parts])})
+    assert shallowest_of(kb, problem) == (depth, "attached")
+
+
+def test_goals_that_hold_initially_or_need_one_step_give_no_bound(kbs: dict) -> None:
+    kb = kbs["assembly"]
+    solar = kb.problems["solar_car"]
+    done = solar.goal[0]
+    assert shallowest_of(kb, solar.model_copy(update={"init": (done,), "goal": (done,)})) is None
+    assert shallowest_of(kb, solar.model_copy(update={"goal": ()})) is None
 
 
 @pytest.mark.parametrize(

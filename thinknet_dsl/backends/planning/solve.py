@@ -15,21 +15,31 @@ for hierarchical problems instead of silently planning without it).
 
 from __future__ import annotations
 
+import gc
 import tempfile
+import threading
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from subprocess import Popen
+from typing import IO, Any
 
 from thinknet_dsl.backends.errors import BackendError
 from thinknet_dsl.backends.planning.build import Planning, planning_problem
+from thinknet_dsl.backends.planning.depth import shallowest
+from thinknet_dsl.backends.planning.hierarchy import Hierarchy
+from thinknet_dsl.backends.schema import find_problem
 from thinknet_dsl.diagnostics import Diagnostic, did_you_mean
 from thinknet_dsl.model import ir
+from thinknet_dsl.verify.decompose import default_top
 
 DEFAULT_TIMEOUT = 60.0
 """Seconds a planner may search unless told otherwise."""
 DEFAULT_PLANNERS = {False: "fast-downward", True: "aries"}
-DEPTH_OPTIONS = {"aries": "max-depth"}
-"""The engine option that bounds the decomposition depth, per engine that has one."""
+GRACE_S = 5.0
+"""How long past its time limit an engine may take to stop by itself before it is ended."""
+
+DEPTH_OPTIONS = {"aries": ("min-depth", "max-depth")}
+"""The engine options that bound the decomposition depth from below and above, per engine that has them."""
 
 
 class PlanningError(BackendError):
@@ -147,6 +157,33 @@ def _failure(status: str, name: str, problem: str, timeout: float, depth: int | 
     return PlanningError(f"`{name}` failed on `{problem}` ({status})" + (f"; its log ends:\n{tail}" if tail else ""))
 
 
+def _kill_engines() -> None:
+    """End the engine processes of a planning call that overran its time: those of up-aries's
+    servers, which unified-planning gives no other handle on (their process is killed when the
+    server object is collected, which a call blocked on it never allows)."""
+    for thing in gc.get_objects():
+        if type(thing).__module__ == "up_aries.solver" and isinstance(getattr(thing, "_process", None), Popen):
+            thing._process.kill()
+
+
+def _depth_bounds(kb: ir.KnowledgeBase, hierarchy: Hierarchy, problem: str, name: str, depth: int | None) -> dict:
+    """The engine's depth options: from the counting bound of `depth.shallowest` up to `depth`."""
+    lowest, highest = DEPTH_OPTIONS[name]
+    found = find_problem(kb, problem)
+    top = default_top(kb, found) if found is not None else None
+    bound = shallowest(kb, hierarchy, found, top) if found is not None and top is not None else None
+    params = {} if depth is None else {highest: str(depth)}
+    if bound is None:
+        return params
+    least, predicate = bound
+    if depth is not None and least > depth:
+        raise PlanningError(
+            f"`{problem}` has no plan within depth {depth}: its goals on `{predicate}` need a task tree "
+            f"at least {least} deep (raise --depth)"
+        )
+    return {**params, lowest: str(least)}
+
+
 def solve(
     kb: ir.KnowledgeBase,
     problem: str,
@@ -165,22 +202,33 @@ def solve(
     planning = planning_problem(kb, problem, hierarchical=hierarchical)
     name = _choose(planner, hierarchical, planning.problem.kind)
     params = {}
-    if depth is not None:
-        if name not in DEPTH_OPTIONS:
-            raise PlannerChoiceError(f"--depth bounds the search of {', '.join(DEPTH_OPTIONS)} only, not of `{name}`")
-        params[DEPTH_OPTIONS[name]] = str(depth)
-    result, crash = None, None
+    if depth is not None and name not in DEPTH_OPTIONS:
+        raise PlannerChoiceError(f"--depth bounds the search of {', '.join(DEPTH_OPTIONS)} only, not of `{name}`")
+    if name in DEPTH_OPTIONS and planning.hierarchy is not None:
+        params.update(_depth_bounds(kb, planning.hierarchy, problem, name, depth))
+    outcome: dict[str, Any] = {}
+
+    def run(log: IO[str]) -> None:
+        try:
+            with OneshotPlanner(name=name, params=params) as running:
+                outcome["result"] = running.solve(planning.problem, timeout=timeout, output_stream=log)
+        except Exception as error:  # the boundary to a foreign engine: any failure is its failure
+            outcome["crash"] = f"{type(error).__name__}: {' '.join(str(error).split())[:200]}"
+
     with tempfile.TemporaryDirectory(prefix="tnetc-solve-") as scratch:
         log_path = Path(scratch) / "planner.log"
         with log_path.open("w", encoding="utf-8") as log:
-            try:
-                with OneshotPlanner(name=name, params=params) as running:
-                    result = running.solve(planning.problem, timeout=timeout, output_stream=log)
-            except Exception as error:  # the boundary to a foreign engine: any failure is its failure
-                crash = f"{type(error).__name__}: {' '.join(str(error).split())[:200]}"
+            worker = threading.Thread(target=run, args=(log,), daemon=True)
+            worker.start()
+            worker.join(timeout + GRACE_S)
+            if worker.is_alive():  # the engine does not watch its clock (Aries while it encodes a deep level)
+                _kill_engines()
+                worker.join()
+                outcome = {"crash": "TIMEOUT"}
         log_text = log_path.read_text(encoding="utf-8", errors="replace")
+    result = outcome.get("result")
     if result is None or result.plan is None:
-        status = crash or result.status.name
+        status = outcome.get("crash") or result.status.name
         raise _failure(status, name, problem, timeout, depth, log_text)
     steps = result.plan.action_plan.actions if hierarchical else result.plan.actions
     found: dict[str, Any] = {
