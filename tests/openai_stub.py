@@ -1,7 +1,8 @@
 """A real OpenAI-compatible HTTP server on loopback, for tests: scripted replies and faults.
 
 `OpenAIStub(script)` listens on 127.0.0.1 on a free port and answers each
-`POST /v1/chat/completions` with the next `Step` of its script (then `default`). It records
+`POST /v1/chat/completions` with the next `Step` of its script (then `default`), or with what
+`respond(body)` returns for the request's JSON body, where it returns a `Step`. It records
 every request (headers and JSON body) and the most requests it held at once.
 """
 
@@ -11,6 +12,7 @@ import json
 import socket
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
@@ -58,8 +60,14 @@ class _Server(ThreadingHTTPServer):
 
 
 class OpenAIStub:
-    def __init__(self, script: list[Step] | tuple[Step, ...] = (), default: Step | None = None) -> None:
+    def __init__(
+        self,
+        script: list[Step] | tuple[Step, ...] = (),
+        default: Step | None = None,
+        respond: Callable[[Any], Step | None] | None = None,
+    ) -> None:
         self.script = list(script)
+        self.respond = respond
         self.default = default or reply('{"subtask_sequence": []}')
         self.requests: list[Received] = []
         self.in_flight = 0
@@ -91,7 +99,8 @@ class OpenAIStub:
             self.requests.append(Received(path, headers, body))
             self.in_flight += 1
             self.max_in_flight = max(self.max_in_flight, self.in_flight)
-            return (self.script.pop(0) if self.script else self.default), body
+            answer = self.respond(body) if self.respond else None
+            return answer or (self.script.pop(0) if self.script else self.default), body
 
     def _done(self) -> None:
         with self._lock:

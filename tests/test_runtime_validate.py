@@ -114,7 +114,7 @@ def test_the_token_bound_stops_the_run_and_progress_sees_each_exchange(shop: ir.
             try:
                 run = start_run(shop, "bench", llm.name)
                 limits = Limits(max_tokens=10)
-                return await expand(shop, run, llm, limits=limits, progress=lambda r: seen.append(len(r.exchanges)))
+                return await expand(shop, run, llm, limits=limits, progress=lambda r, _: seen.append(len(r.exchanges)))
             finally:
                 await llm.aclose()
 

@@ -18,15 +18,15 @@ from thinknet_dsl.diagnostics import Diagnostic, did_you_mean, has_errors
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
 
-def _echo_diagnostics(diagnostics: list[Diagnostic], fmt: str = "text") -> None:
+def _echo_diagnostics(diagnostics: list[Diagnostic], fmt: str = "text", err: bool = False) -> None:
     if not diagnostics:
         return
     if fmt == "json":
-        click.echo(render.as_json(diagnostics), nl=False)
+        click.echo(render.as_json(diagnostics), nl=False, err=err)
     elif fmt == "concise":
-        click.echo(render.concise(diagnostics), nl=False)
+        click.echo(render.concise(diagnostics), nl=False, err=err)
     else:
-        click.echo(render.text(diagnostics, render.disk_lines()), nl=False)
+        click.echo(render.text(diagnostics, render.disk_lines()), nl=False, err=err)
 
 
 def _is_io_failure(diagnostics: list[Diagnostic]) -> bool:
@@ -149,6 +149,7 @@ class _Commands(click.Group):
 
 ELSEWHERE: dict[str, str] = {
     # command name: "module:click command", one line per command defined outside this module
+    "plan": "thinknet_dsl.runtime.command:plan",
 }
 
 
@@ -424,152 +425,6 @@ def schema() -> None:
     from thinknet_dsl.model.ir import KnowledgeBase
 
     click.echo(json.dumps(KnowledgeBase.model_json_schema(), indent=2))
-
-
-def _show_tree(run) -> str:
-    lines = []
-    for node, _, depth in run.walk():
-        args = ", ".join(f"{k}={v}" for k, v in node.parameters.items() if not isinstance(v, str) or len(v) < 40)
-        mark = {"leaf": "", "expanded": "", "failed": "  [failed]", "pending": "  [pending]"}[node.status]
-        lines.append(f"{'  ' * depth}{node.task}({args}){mark}")
-    return "\n".join(lines) + "\n"
-
-
-def _show_sequence(run) -> str:
-    steps = run.allocation or [{**s, "robot": None} for s in run.leaves()]
-    return "".join(
-        f"{i:>3}. {s['action']}({', '.join(f'{k}={v}' for k, v in s['parameters'].items())})"
-        + (f"  [{s['robot']}]" if s["robot"] else "")
-        + "\n"
-        for i, s in enumerate(steps, 1)
-    )
-
-
-@main.command(name="plan")
-@click.argument("file", type=click.Path(path_type=Path))
-@click.option("--problem", required=True, help="The problem of FILE to plan.")
-@click.option(
-    "--llm",
-    "spec",
-    default="offline",
-    show_default=True,
-    help="`openai:MODEL` (any OpenAI-compatible server), `replay:RUN.json`, or `offline` (a symbolic "
-    "stand-in, not an LLM).",
-)
-@click.option("--base-url", default=None, help="The server's base URL (default: $TNETC_LLM_BASE_URL or OpenAI).")
-@click.option("--json-mode", is_flag=True, help="Ask for plain JSON instead of a strict JSON Schema.")
-@click.option("--timeout", type=click.FloatRange(min=0, min_open=True), default=None, help="Seconds per LLM call.")
-@click.option("--max-depth", type=click.IntRange(min=1), default=16, show_default=True)
-@click.option("--max-calls", type=click.IntRange(min=1), default=1000, show_default=True)
-@click.option("--max-tokens", type=click.IntRange(min=1), default=None, help="Tokens for the whole run.")
-@click.option("--retries", type=click.IntRange(min=0), default=2, show_default=True, help="Repairs per node.")
-@click.option("--templates", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None)
-@click.option(
-    "-o",
-    "--out",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=Path("run.json"),
-    show_default=True,
-    help="The run file: every prompt, reply, finding and the tree.",
-)
-@click.option("--resume", is_flag=True, help="Continue the run in --out without repeating a finished call.")
-@click.option("--show", type=click.Choice(["tree", "sequence", "json"]), default="tree", show_default=True)
-@with_cache_options
-def plan_command(
-    file: Path,
-    problem: str,
-    spec: str,
-    base_url: str | None,
-    json_mode: bool,
-    timeout: float | None,
-    max_depth: int,
-    max_calls: int,
-    max_tokens: int | None,
-    retries: int,
-    templates: Path | None,
-    out: Path,
-    resume: bool,
-    show: str,
-    cache_dir: Path | None,
-    no_cache: bool,
-) -> None:
-    """Expand PROBLEM's task into a task tree with an LLM, node by node, then verify the plan."""
-    import asyncio
-
-    from thinknet_dsl.backends.errors import BackendError
-    from thinknet_dsl.llm import LLMError
-    from thinknet_dsl.runtime import Limits, Run, RunFileError, create_llm, expand, start_run
-    from thinknet_dsl.runtime.allocate import allocate
-    from thinknet_dsl.runtime.route import planner_llms
-    from thinknet_dsl.verify.plan import read_plan
-    from thinknet_dsl.verify.report import summary, verify
-
-    kb = _usable(file, cache_dir, no_cache, "Nothing was planned.", problem=problem).kb
-    try:
-        run = Run.load(out) if resume else start_run(kb, problem, spec)
-        options = {"base_url": base_url, "json_mode": json_mode or None, "timeout": timeout}
-        llm = create_llm(spec, kb=kb, problem=problem, templates=templates, **options)
-        planners = planner_llms(kb, spec, **options)
-    except (RunFileError, LLMError) as error:
-        _fail(str(error))
-    except ImportError:  # `offline` plans with the planners
-        _fail(PLANNERS_MISSING)
-    if spec.strip().lower() == "offline":
-        click.echo(
-            "Using `offline`: a symbolic stand-in that answers from a planner's decomposition, not an LLM.", err=True
-        )
-    live = sys.stderr.isatty()
-
-    def progress(current) -> None:
-        current.save(out)
-        if live:
-            nodes = sum(1 for _ in current.walk())
-            click.echo(
-                f"\r{len(current.exchanges)} call(s), {nodes} node(s), {current.tokens} token(s)", err=True, nl=False
-            )
-
-    limits = Limits(max_depth=max_depth, max_calls=max_calls, max_tokens=max_tokens, retries=retries)
-    try:
-        run = asyncio.run(
-            expand(kb, run, llm, limits=limits, templates=templates, progress=progress, planners=planners)
-        )
-    except KeyboardInterrupt:
-        run.save(out)
-        _fail(f"interrupted; the run is saved in `{out}`: continue with `--resume`", EXIT_FINDINGS)
-    except ImportError:  # `offline` and the final verification need the planners
-        _fail(PLANNERS_MISSING)
-    except (BackendError, LLMError, RunFileError) as error:
-        run.save(out)
-        _fail(f"{error} (the run so far is saved in `{out}`)", EXIT_FINDINGS)
-    if live:
-        click.echo("", err=True)
-    unallocated: list[Diagnostic] = []
-    if run.complete:
-        assignments, unallocated = allocate(kb, run.leaves())
-        run.allocation = [vars(a) for a in assignments]
-    run.save(out)
-    click.echo(
-        {"tree": _show_tree, "sequence": _show_sequence}[show](run)
-        if show != "json"
-        else out.read_text(encoding="utf-8"),
-        nl=False,
-    )
-    for message in run.stopped:
-        click.echo(f"stopped: {message}", err=True)
-    failed = [(path, node) for node, path, _ in run.walk() if node.status == "failed"]
-    for path, node in failed:
-        click.echo(f"node `{path}` failed: " + "; ".join(str(f) for f in node.findings), err=True)
-    if not run.complete:
-        click.echo(f"The plan is incomplete; the run is saved in `{out}` (continue with `--resume`).", err=True)
-        sys.exit(EXIT_FINDINGS)
-    read, diagnostics = read_plan(out)
-    if read is None:
-        _echo_diagnostics(diagnostics)
-        sys.exit(EXIT_FINDINGS)
-    report = verify(kb, kb.problems[problem], read)
-    _echo_diagnostics([f.diagnostic for f in report.findings] + unallocated)
-    click.echo(summary(report), nl=False, err=True)
-    sys.exit(EXIT_OK if report.valid and not unallocated else EXIT_FINDINGS)
 
 
 if __name__ == "__main__":

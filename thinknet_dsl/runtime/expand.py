@@ -1,11 +1,13 @@
 """The engine: the Manager turns the problem's start task into the first sequence, then every task
 node is expanded by the LLM, level by level, each reply checked and repaired as it comes in.
 
-The nodes of a level are independent and expanded concurrently (`asyncio.gather`), so wall time
-grows with the tree's depth, not its size. Bounds on depth, calls and tokens stop a runaway run
-with a message in `Run.stopped`; the nodes they leave are failed with the same message. An
-invalid reply gets a repair prompt quoting its findings (the bad reply stays in the conversation
-as the assistant's turn), up to `Limits.retries` times; then the node fails with its findings.
+Sibling nodes are independent and expanded concurrently, and a node's children are asked for as
+soon as its own reply is accepted, without waiting for the rest of its level: wall time grows
+with the tree's depth (its longest chain of calls), not its size. Bounds on depth, calls and
+tokens stop a runaway run with a message in `Run.stopped`; the nodes they leave are failed with
+the same message. An invalid reply gets a repair prompt quoting its findings (the bad reply stays
+in the conversation as the assistant's turn), up to `Limits.retries` times; then the node fails
+with its findings.
 Nodes already expanded are never asked again, so `expand` resumes a loaded run where it stopped.
 """
 
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import time
+from collections import Counter
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +25,8 @@ from thinknet_dsl.backends.schema import ReplySchemas, find_problem
 from thinknet_dsl.llm.base import LLM, LLMError, Message, Reply, Request, request_key
 from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
 from thinknet_dsl.model import ir
-from thinknet_dsl.runtime.tree import Exchange, Failure, Run, RunFileError, TaskNode, kb_hash
+from thinknet_dsl.runtime.repair import feedback_prompt
+from thinknet_dsl.runtime.tree import Exchange, Failure, Run, RunFileError, TaskNode, child_path, kb_hash
 from thinknet_dsl.runtime.validate import ReplyValidator, Validation
 from thinknet_dsl.verify.decompose import default_top, start_values
 
@@ -35,6 +39,23 @@ class Limits:
     max_calls: int = 1000
     max_tokens: int | None = None
     retries: int = 2
+
+
+@dataclass(frozen=True)
+class Status:
+    """A snapshot of a run in progress, for displays: nodes by state, calls, tokens, time."""
+
+    expanded: int
+    leaves: int
+    pending: int
+    failed: int
+    in_flight: int
+    calls: int
+    tokens: int
+    elapsed_s: float
+
+
+Progress = Callable[[Run, Status], None]
 
 
 def start_run(kb: ir.KnowledgeBase, problem: str, llm: str) -> Run:
@@ -70,7 +91,7 @@ class _Engine:
         llm: LLM,
         limits: Limits,
         templates: Path | None,
-        progress: Callable[[Run], None] | None,
+        progress: Progress | None,
         planners: Mapping[str, LLM],
     ) -> None:
         self.kb, self.run, self.llm, self.limits, self.progress = kb, run, llm, limits, progress
@@ -81,6 +102,7 @@ class _Engine:
         self.schemas = ReplySchemas(kb, run.problem)
         self.validator = ReplyValidator(kb, problem)
         self.calls = len(run.exchanges)
+        self.in_flight = 0
         self.began = time.perf_counter()
 
     def budget(self) -> str | None:
@@ -119,8 +141,22 @@ class _Engine:
         return round(moment - self.began, 6)
 
     def report(self) -> None:
-        if self.progress is not None:
-            self.progress(self.run)
+        if self.progress is None:
+            return
+        states = Counter(node.status for node, _, _ in self.run.walk())
+        self.progress(
+            self.run,
+            Status(
+                expanded=states["expanded"],
+                leaves=states["leaf"],
+                pending=states["pending"],
+                failed=states["failed"],
+                in_flight=self.in_flight,
+                calls=self.calls,
+                tokens=self.run.tokens,
+                elapsed_s=self.since(time.perf_counter()),
+            ),
+        )
 
     def check(self, node: TaskNode, reply: Reply) -> tuple[Validation, list[str]]:
         try:
@@ -131,7 +167,10 @@ class _Engine:
 
     async def expand_node(self, node: TaskNode, path: str) -> None:
         schema = self.schemas.schema(node.task)
-        messages = [Message("user", self.prompts.prompt(node.task, node.parameters))]
+        prompt = self.prompts.prompt(node.task, node.parameters)
+        if node.feedback:
+            prompt += "\n\n" + feedback_prompt(node.feedback)
+        messages = [Message("user", prompt)]
         for attempt in range(1, self.limits.retries + 2):
             if (reason := self.budget()) is not None:
                 self.stop(node, path, reason)
@@ -139,9 +178,11 @@ class _Engine:
             self.calls += 1
             started = time.perf_counter()
             request = Request(tuple(messages), schema=schema, schema_name=f"expand_{node.task}", node=path)
+            self.in_flight += 1
             try:
                 reply = await self.planners.get(node.task, self.llm).complete(request)
             except LLMError as error:
+                self.in_flight -= 1
                 failure = Failure(
                     node=path,
                     attempt=attempt,
@@ -153,6 +194,7 @@ class _Engine:
                 self.report()
                 node.status, node.findings = "failed", [f"node `{path}`: the LLM call failed: {error}"]
                 return
+            self.in_flight -= 1
             validation, warnings = self.check(node, reply)
             exchange = self.record(
                 path,
@@ -186,21 +228,21 @@ class _Engine:
         tries = self.limits.retries + 1
         node.findings = [f"node `{path}` (after {tries} attempts): {f}" for f in validation.findings]
 
+    async def grow(self, node: TaskNode, path: str, depth: int) -> None:
+        """Expand `node` if it is pending, then its pending children, concurrently."""
+        if node.status == "pending":
+            if depth >= self.limits.max_depth:
+                reason = f"the tree reached its depth bound of {self.limits.max_depth} (runaway recursion? raise it)"
+                self.stop(node, path, reason)
+                return
+            await self.expand_node(node, path)
+        await asyncio.gather(
+            *(self.grow(child, child_path(path, i, child), depth + 1) for i, child in enumerate(node.children, 1))
+        )
+
     async def expand(self) -> Run:
-        while True:
-            pending = [(n, p, d) for n, p, d in self.run.walk() if n.status == "pending"]
-            if not pending:
-                return self.run
-            level = []
-            for node, path, depth in pending:
-                if depth >= self.limits.max_depth:
-                    reason = (
-                        f"the tree reached its depth bound of {self.limits.max_depth} (runaway recursion? raise it)"
-                    )
-                    self.stop(node, path, reason)
-                else:
-                    level.append(self.expand_node(node, path))
-            await asyncio.gather(*level)
+        await asyncio.gather(*(self.grow(node, path, depth) for node, path, depth in self.run.walk() if depth == 0))
+        return self.run
 
 
 async def expand(
@@ -210,12 +252,12 @@ async def expand(
     *,
     limits: Limits | None = None,
     templates: Path | None = None,
-    progress: Callable[[Run], None] | None = None,
+    progress: Progress | None = None,
     planners: Mapping[str, LLM] | None = None,
 ) -> Run:
     """Expand every pending node of `run` (a new or a loaded one) in place, and return it.
 
-    `progress` is called with the run after each exchange (e.g. to show progress or save the file).
+    `progress` is called with the run and a `Status` after each exchange (to save the file, show progress).
     `planners` maps task words to the LLM of the planner that owns them (default: `llm`).
     Raises `RunFileError` if `run` was made with another knowledge base."""
     if run.kb_hash != kb_hash(kb):

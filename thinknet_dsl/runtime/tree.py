@@ -28,6 +28,11 @@ class RunFileError(ValueError):
     """A run file that cannot be read, or that belongs to another knowledge base or problem."""
 
 
+def child_path(path: str, index: int, child: TaskNode) -> str:
+    """The tree path of the `index`-th (1-based) child of the node at `path`: `LOAD/4:PlanAssembly`."""
+    return f"{path}/{index}:{child.task}"
+
+
 class TaskNode(BaseModel):
     """One node: a task word with its bound parameters; its children once expanded."""
 
@@ -41,6 +46,8 @@ class TaskNode(BaseModel):
     """Why it failed, or what its accepted reply left to note (aliases resolved, defaults used)."""
     format_ok: bool | None = None
     parameters_ok: bool | None = None
+    feedback: list[str] = Field(default_factory=list)
+    """What the plan's verification found in the node's last subtree (`--repair-plan`): quoted in its prompt."""
 
 
 class Exchange(BaseModel):
@@ -72,6 +79,14 @@ class Failure(BaseModel):
     started_s: float = 0.0
 
 
+class Repair(BaseModel):
+    """One node reopened by `--repair-plan`: the round, the node's path and the findings charged to it."""
+
+    round: int
+    node: str
+    findings: list[str]
+
+
 class Run(BaseModel):
     """A planning run: the forest, every exchange, and why it stopped early (if it did)."""
 
@@ -83,6 +98,7 @@ class Run(BaseModel):
     exchanges: list[Exchange] = Field(default_factory=list)
     failures: list[Failure] = Field(default_factory=list)
     stopped: list[str] = Field(default_factory=list)
+    repairs: list[Repair] = Field(default_factory=list)
     """Bounds hit (depth, calls, tokens), each with a message."""
     allocation: list[dict[str, Any]] = Field(default_factory=list)
     """The executable steps with the robot each is bound to (`{"step", "action", "parameters", "robot"}`)."""
@@ -96,7 +112,7 @@ class Run(BaseModel):
         while stack:
             node, path, depth = stack.pop()
             yield node, path, depth
-            kids = [(c, f"{path}/{i}:{c.task}", depth + 1) for i, c in enumerate(node.children, 1)]
+            kids = [(c, child_path(path, i, c), depth + 1) for i, c in enumerate(node.children, 1)]
             stack.extend(reversed(kids))
 
     def leaves(self) -> list[dict[str, Any]]:

@@ -1,0 +1,226 @@
+"""`tnetc plan`: expand a problem's task into a task tree with an LLM, verify it, repair it, allocate it.
+
+Output: the tree (or the sequence, or the run file) on stdout; progress, findings and the
+verdict on stderr. Exit 0 on a verified plan, 1 on a plan that failed verification or a node that
+could not be expanded, 2 on usage or configuration errors.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import sys
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import click
+
+from thinknet_dsl.cli import (
+    EXIT_FINDINGS,
+    EXIT_OK,
+    PLANNERS_MISSING,
+    _cache_dir,
+    _echo_diagnostics,
+    _fail,
+    _usable,
+    with_cache_options,
+)
+
+if TYPE_CHECKING:
+    from thinknet_dsl.runtime.expand import Status
+    from thinknet_dsl.runtime.tree import Run
+    from thinknet_dsl.verify.report import Report
+
+
+def show_tree(run: Run) -> str:
+    lines = []
+    for node, _, depth in run.walk():
+        args = ", ".join(f"{k}={v}" for k, v in node.parameters.items() if not isinstance(v, str) or len(v) < 40)
+        mark = {"leaf": "", "expanded": "", "failed": "  [failed]", "pending": "  [pending]"}[node.status]
+        lines.append(f"{'  ' * depth}{node.task}({args}){mark}")
+    return "\n".join(lines) + "\n"
+
+
+def show_sequence(run: Run) -> str:
+    steps = run.allocation or [{**s, "robot": None} for s in run.leaves()]
+    return "".join(
+        f"{i:>3}. {s['action']}({', '.join(f'{k}={v}' for k, v in s['parameters'].items())})"
+        + (f"  [{s['robot']}]" if s["robot"] else "")
+        + "\n"
+        for i, s in enumerate(steps, 1)
+    )
+
+
+def status_line(status: Status) -> str:
+    """One line of live progress: nodes done and waiting, calls in flight, calls, tokens, time."""
+    return (
+        f"{status.expanded} expanded, {status.leaves} actions, {status.pending} to expand, "
+        f"{status.failed} failed | {status.in_flight} call(s) in flight, {status.calls} made | "
+        f"{status.tokens:,} tokens | {status.elapsed_s:.1f} s"
+    )
+
+
+class _Display:
+    """Saves the run after every exchange and, on a terminal, keeps one status line up to date."""
+
+    def __init__(self, out: Path, live: bool) -> None:
+        self.out, self.live, self.shown = out, live, 0.0
+
+    def __call__(self, run: Run, status: Status) -> None:
+        run.save(self.out)
+        if self.live and (status.in_flight == 0 or time.monotonic() - self.shown > 0.1):
+            self.shown = time.monotonic()
+            click.echo("\r\033[K" + status_line(status), err=True, nl=False)
+
+    def close(self) -> None:
+        """End the status line, if one is shown."""
+        if self.live and self.shown:
+            click.echo("", err=True)
+            self.shown = 0.0
+
+
+@click.command(name="plan")
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--problem", required=True, help="The problem of FILE to plan.")
+@click.option(
+    "--llm",
+    "spec",
+    default="offline",
+    show_default=True,
+    help="`openai:MODEL` (any OpenAI-compatible server), `replay:RUN.json`, or `offline` (a symbolic "
+    "stand-in, not an LLM).",
+)
+@click.option("--base-url", default=None, help="The server's base URL (default: $TNETC_LLM_BASE_URL or OpenAI).")
+@click.option("--json-mode", is_flag=True, help="Ask for plain JSON instead of a strict JSON Schema.")
+@click.option("--timeout", type=click.FloatRange(min=0, min_open=True), default=None, help="Seconds per LLM call.")
+@click.option("--max-depth", type=click.IntRange(min=1), default=16, show_default=True)
+@click.option("--max-calls", type=click.IntRange(min=1), default=1000, show_default=True)
+@click.option("--max-tokens", type=click.IntRange(min=1), default=None, help="Tokens for the whole run.")
+@click.option("--retries", type=click.IntRange(min=0), default=2, show_default=True, help="Repairs per node.")
+@click.option(
+    "--repair-plan",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    metavar="ROUNDS",
+    help="Rounds in which the verifier's findings go back to the subtrees responsible.",
+)
+@click.option(
+    "--llm-cache/--no-llm-cache",
+    default=True,
+    show_default=True,
+    help="Answer identical requests to an `openai:` model from the cache (in the cache folder's `llm/`).",
+)
+@click.option("--templates", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None)
+@click.option(
+    "-o",
+    "--out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=Path("run.json"),
+    show_default=True,
+    help="The run file: every prompt, reply, finding and the tree.",
+)
+@click.option("--resume", is_flag=True, help="Continue the run in --out without repeating a finished call.")
+@click.option("--show", type=click.Choice(["tree", "sequence", "json"]), default="tree", show_default=True)
+@with_cache_options
+def plan(
+    file: Path,
+    problem: str,
+    spec: str,
+    base_url: str | None,
+    json_mode: bool,
+    timeout: float | None,
+    max_depth: int,
+    max_calls: int,
+    max_tokens: int | None,
+    retries: int,
+    repair_plan: int,
+    llm_cache: bool,
+    templates: Path | None,
+    out: Path,
+    resume: bool,
+    show: str,
+    cache_dir: Path | None,
+    no_cache: bool,
+) -> None:
+    """Expand PROBLEM's task into a task tree with an LLM, node by node, then verify the plan."""
+    from thinknet_dsl.backends.errors import BackendError
+    from thinknet_dsl.llm import CachedLLM, LLMError
+    from thinknet_dsl.runtime import Limits, Run, RunFileError, create_llm, expand, start_run
+    from thinknet_dsl.runtime.allocate import allocate
+    from thinknet_dsl.runtime.repair import reopen, responsible, verify_run
+    from thinknet_dsl.runtime.route import planner_llms
+    from thinknet_dsl.verify.report import summary
+
+    kb = _usable(file, cache_dir, no_cache, "Nothing was planned.", problem=problem).kb
+    try:
+        run = Run.load(out) if resume else start_run(kb, problem, spec)
+        options = {"base_url": base_url, "json_mode": json_mode or None, "timeout": timeout}
+        llm = create_llm(spec, kb=kb, problem=problem, templates=templates, **options)
+        planners = planner_llms(kb, spec, **options)
+    except (RunFileError, LLMError) as error:
+        _fail(str(error))
+    except ImportError:  # `offline` plans with the planners
+        _fail(PLANNERS_MISSING)
+    folder = _cache_dir(cache_dir, no_cache)
+    if llm_cache and folder is not None and spec.strip().lower().startswith("openai:"):
+        llm = CachedLLM(llm, folder / "llm")
+        planners = {word: CachedLLM(routed, folder / "llm") for word, routed in planners.items()}
+    if spec.strip().lower() == "offline":
+        click.echo(
+            "Using `offline`: a symbolic stand-in that answers from a planner's decomposition, not an LLM.", err=True
+        )
+    display = _Display(out, sys.stderr.isatty())
+    limits = Limits(max_depth=max_depth, max_calls=max_calls, max_tokens=max_tokens, retries=retries)
+
+    async def session() -> Report | None:
+        """Expand, verify, and repair for up to `repair_plan` rounds; the last verification (None if incomplete)."""
+        try:
+            await expand(kb, run, llm, limits=limits, templates=templates, progress=display, planners=planners)
+            report = verify_run(kb, run, str(out)) if run.complete else None
+            for round_number in range(1, repair_plan + 1):
+                if report is None or report.valid:
+                    break
+                charged = responsible(kb, run, report)
+                listed = ", ".join(f"`{path}`" for path in charged)
+                display.close()
+                click.echo(
+                    f"repair round {round_number}: the plan failed verification; planning {listed} again", err=True
+                )
+                reopen(run, charged, round_number)
+                await expand(kb, run, llm, limits=limits, templates=templates, progress=display, planners=planners)
+                report = verify_run(kb, run, str(out)) if run.complete else None
+            return report
+        finally:
+            display.close()
+            for backend in {llm, *planners.values()}:
+                await backend.aclose()
+
+    try:
+        report = asyncio.run(session())
+    except KeyboardInterrupt:
+        run.save(out)
+        _fail(f"interrupted; the run is saved in `{out}`: continue with `--resume`", EXIT_FINDINGS)
+    except ImportError:  # `offline` and the verification need the planners
+        _fail(PLANNERS_MISSING)
+    except (BackendError, LLMError, RunFileError) as error:
+        run.save(out)
+        _fail(f"{error} (the run so far is saved in `{out}`)", EXIT_FINDINGS)
+    unallocated = []
+    if run.complete:
+        assignments, unallocated = allocate(kb, run.leaves())
+        run.allocation = [vars(a) for a in assignments]
+    run.save(out)
+    shown = {"tree": show_tree, "sequence": show_sequence}.get(show)
+    click.echo(shown(run) if shown else out.read_text(encoding="utf-8"), nl=False)
+    for message in run.stopped:
+        click.echo(f"stopped: {message}", err=True)
+    for node, path, _ in run.walk():
+        if node.status == "failed":
+            click.echo(f"node `{path}` failed: " + "; ".join(str(f) for f in node.findings), err=True)
+    if report is None:
+        click.echo(f"The plan is incomplete; the run is saved in `{out}` (continue with `--resume`).", err=True)
+        sys.exit(EXIT_FINDINGS)
+    _echo_diagnostics([f.diagnostic for f in report.findings] + unallocated, err=True)
+    click.echo(summary(report), nl=False, err=True)
+    sys.exit(EXIT_OK if report.valid and not unallocated else EXIT_FINDINGS)

@@ -1,0 +1,143 @@
+"""Plan repair: what the symbolic verifier finds in a complete run goes back to the subtrees
+responsible, which are expanded anew with the findings quoted in their prompts.
+
+Each error is charged to one task node:
+
+- a finding about a plan step (it cannot run, names a wrong object) to the task whose reply
+  produced that step, i.e. the leaf's parent;
+- a finding about a tree node to that node (its children are wrong) or, for a leaf, its parent;
+- an unmet goal to the topmost subtrees that hold an action adding the goal's predicate: the
+  Manager's output is kept and those subtrees are planned again; to the roots if none has one.
+
+A node charged again after a round had already reopened it passes the charge to its parent, so
+a fault whose cause lies in an earlier sibling is repaired one level up. Of a node and its
+ancestor both charged, only the ancestor is reopened (with both sets of findings).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
+
+from thinknet_dsl.model import ir
+from thinknet_dsl.runtime.tree import Repair, Run, TaskNode
+
+if TYPE_CHECKING:
+    from thinknet_dsl.verify.findings import Finding
+    from thinknet_dsl.verify.report import Report
+
+FEEDBACK = (
+    "A symbolic check of the whole plan found these problems in the part of the plan that this task "
+    "expands to:\n{findings}\nPlan this task again so that they cannot occur."
+)
+
+
+def feedback_prompt(findings: Iterable[str]) -> str:
+    """The text added to a reopened node's prompt."""
+    return FEEDBACK.format(findings="\n".join(f"- {f}" for f in findings))
+
+
+def _parent(path: str) -> str | None:
+    return path.rsplit("/", 1)[0] if "/" in path else None
+
+
+def _predicate(finding: Finding) -> str | None:
+    goal = finding.facts.get("goal")
+    if not isinstance(goal, str):
+        return None
+    return goal.removeprefix("not ").split("(", 1)[0]
+
+
+class _Charges:
+    """The findings charged to each node path of one run."""
+
+    def __init__(self, kb: ir.KnowledgeBase, run: Run) -> None:
+        self.kb, self.run = kb, run
+        self.nodes = {path: node for node, path, _ in run.walk()}
+        self.leaves = [path for node, path, _ in run.walk() if node.status == "leaf"]
+        self.reopened = {repair.node for repair in run.repairs}
+        self.charged: dict[str, list[str]] = {}
+
+    def charge(self, path: str | None, message: str) -> None:
+        if path is None:
+            return
+        if path in self.reopened and _parent(path) is not None:
+            path = _parent(path)
+        assert path is not None
+        self.charged.setdefault(path, []).append(message)
+
+    def task_node(self, path: str) -> str | None:
+        """`path` if it names a task node, else its parent's path."""
+        node = self.nodes.get(path)
+        return path if node is not None and node.status != "leaf" else _parent(path)
+
+    def makers(self, predicate: str) -> set[str]:
+        return {a.name for a in self.kb.actions.values() if any(e.predicate == predicate for e in a.effect)}
+
+    def goal_owners(self, predicate: str | None) -> list[str]:
+        """The topmost subtrees below the roots holding an action that adds `predicate` (else the roots)."""
+        makers = self.makers(predicate) if predicate else set()
+        roots = [path for _, path, depth in self.run.walk() if depth == 0]
+        owners = [
+            child_path
+            for root in roots
+            for child_path in self._children(root)
+            if self.nodes[child_path].status != "leaf" and self._holds(child_path, makers)
+        ]
+        return owners or roots
+
+    def _children(self, path: str) -> list[str]:
+        return [p for p in self.nodes if _parent(p) == path]
+
+    def _holds(self, path: str, actions: set[str]) -> bool:
+        return any(p.startswith(path + "/") and self.nodes[p].task in actions for p in self.nodes)
+
+    def add(self, finding: Finding) -> None:
+        message = finding.diagnostic.message + (f" ({finding.diagnostic.help})" if finding.diagnostic.help else "")
+        if finding.step is not None and finding.step <= len(self.leaves):
+            self.charge(_parent(self.leaves[finding.step - 1]), message)
+        elif finding.node is not None:
+            self.charge(self.task_node(finding.node), message)
+        else:
+            for owner in self.goal_owners(_predicate(finding)):
+                self.charge(owner, message)
+
+    def topmost(self) -> dict[str, list[str]]:
+        """The charged nodes none of whose ancestors is charged, each with its subtree's findings."""
+        out: dict[str, list[str]] = {}
+        for path in sorted(self.charged, key=lambda p: p.count("/")):
+            top = next((t for t in out if path.startswith(t + "/")), path)
+            out.setdefault(top, []).extend(self.charged[path])
+        return out
+
+
+def responsible(kb: ir.KnowledgeBase, run: Run, report: Report) -> dict[str, list[str]]:
+    """The node paths to plan again, each with the findings to quote (see the module docstring)."""
+    charges = _Charges(kb, run)
+    for finding in report.findings:
+        if finding.is_error:
+            charges.add(finding)
+    return charges.topmost()
+
+
+def reopen(run: Run, charged: dict[str, list[str]], round_number: int) -> list[TaskNode]:
+    """Make each charged node pending again, without its old subtree, with its findings as feedback;
+    the old exchanges stay in the run, and each reopening is recorded in `run.repairs`."""
+    nodes = {path: node for node, path, _ in run.walk()}
+    reopened = []
+    for path, findings in charged.items():
+        node = nodes[path]
+        node.children, node.status, node.findings, node.feedback = [], "pending", [], list(findings)
+        run.repairs.append(Repair(round=round_number, node=path, findings=list(findings)))
+        reopened.append(node)
+    return reopened
+
+
+def verify_run(kb: ir.KnowledgeBase, run: Run, source: str) -> Report:
+    """The verification of a complete run's tree and executable sequence (as `tnetc verify` makes it)."""
+    from thinknet_dsl.verify.plan import parse_plan
+    from thinknet_dsl.verify.report import verify
+
+    plan, _ = parse_plan(run.model_dump_json(), source)
+    assert plan is not None, "a run file always has the shape of one"
+    return verify(kb, kb.problems[run.problem], plan)
