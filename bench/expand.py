@@ -3,15 +3,13 @@
 Run: `python bench/expand.py [--problem solar_car] [--delay 0.1] [--concurrency N] [--nagle] [--json out.json]`.
 
 1. The `offline` backend (symbolic, not an LLM) plans the problem once; its exchanges give the
-   correct reply to every node's prompt. Offline fills every text no plan determines with one
-   neutral phrase, so sibling nodes (e.g. solar_car's six `PlanAssembly(guide=…)`) would get
-   identical prompts, which any cache rightly answers alike; a model writes each paragraph, so
-   here each such text is numbered, making every node's prompt distinct, as with a model.
+   correct reply to every node's prompt (its filler texts name each node's place in the tree, so
+   no two nodes' prompts are alike, as with a model).
 2. A loopback OpenAI-compatible server (`tests/openai_stub.py`) serves exactly those replies,
    keyed by the request's messages, each after `--delay` seconds. Its sockets get TCP_NODELAY
    (as asyncio servers such as uvicorn's, hence vLLM's, set): Python's `http.server` writes a
    response's headers and body apart, and with Nagle's algorithm on loopback each call would
-   wait ~40 ms more for a delayed ACK; `--nagle` keeps the stub's sockets as they are.
+   wait ~40 ms more for a delayed ACK; `--nagle` turns the algorithm back on to show it.
 3. `openai:bench` plans the problem against it four times: uncached (every exchange is a call),
    first in the process (one-time warm-up included) and again; through `CachedLLM` over an empty
    folder (which fills it); through `CachedLLM` over that folder again, which must make no call.
@@ -27,21 +25,17 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import re
 import sys
 import tempfile
 import time
 from collections import Counter
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from thinknet_dsl.compiler import compile_file
-from thinknet_dsl.llm import LLM, CachedLLM, Message, OpenAIChat, Reply, Request
+from thinknet_dsl.llm import LLM, CachedLLM, OpenAIChat
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.patterns import compile_patterns
 from thinknet_dsl.runtime import Run, create_llm, expand, start_run
-from thinknet_dsl.runtime.validate import pattern_bindings
 
 ROOT = Path(__file__).parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
@@ -49,43 +43,6 @@ from openai_stub import OpenAIStub, Step, fault, reply  # noqa: E402
 
 PAPER_PROMPT_CHARS = 18_500
 TARGET = 1.2
-FILLER = "(offline: no model wrote this text)"
-NUMBERED = re.compile(r'"([^"]*)\(offline: no model wrote this text; text (\d+)\)"')
-
-
-class Distinct:
-    """The offline backend with each filler text it writes numbered (see the module's docstring).
-
-    A text a pattern binds to the node's own parameter keeps that parameter's number."""
-
-    def __init__(self, kb: ir.KnowledgeBase, offline: LLM) -> None:
-        self.kb, self.offline = kb, offline
-        self.name = offline.name
-        self.count = 0
-
-    async def complete(self, request: Request) -> Reply:
-        prompt = "".join(m.content for m in request.messages)
-        numbered = {m[1]: m[0] for m in NUMBERED.finditer(prompt)}
-        plain = tuple(Message(m.role, NUMBERED.sub(rf'"\1{FILLER}"', m.content)) for m in request.messages)
-        reply = await self.offline.complete(replace(request, messages=plain))
-        answer = json.loads(reply.text)
-        steps = answer["subtask_sequence"]
-        task = request.schema_name.removeprefix("expand_")
-        words = compile_patterns(self.kb.tasks[task].sequences).match([s["action"] for s in steps]).words
-        for step, word in zip(steps, words, strict=True):
-            bound = pattern_bindings(self.kb, word)
-            for name, value in step["parameters"].items():
-                if isinstance(value, str) and value.endswith(FILLER):
-                    prefix = value.removesuffix(FILLER)
-                    if bound.get(name, ("",))[0] == "parent" and prefix in numbered:
-                        step["parameters"][name] = json.loads(numbered[prefix])
-                    else:
-                        self.count += 1
-                        step["parameters"][name] = f"{prefix}{FILLER[:-1]}; text {self.count})"
-        return replace(reply, text=json.dumps(answer, ensure_ascii=False))
-
-    async def aclose(self) -> None:
-        await self.offline.aclose()
 
 
 def _key(messages: list[dict[str, str]]) -> str:
@@ -109,7 +66,7 @@ class DispatchStub(OpenAIStub):
 
     def _handler(self) -> type:
         handler = super()._handler()
-        return handler if self.nagle else type("Handler", (handler,), {"disable_nagle_algorithm": True})
+        return type("Handler", (handler,), {"disable_nagle_algorithm": False}) if self.nagle else handler
 
     def _take(self, path: str, headers: dict[str, str], raw: bytes) -> tuple[Step, Any]:
         step, body = super()._take(path, headers, raw)
@@ -172,7 +129,7 @@ def prompt_sizes(requests: list[Any]) -> dict[str, Any]:
 async def bench(
     kb: ir.KnowledgeBase, problem: str, delay: float, concurrency: int | None, nagle: bool
 ) -> dict[str, Any]:
-    offline, offline_s = await timed(kb, problem, Distinct(kb, create_llm("offline", kb=kb, problem=problem)))
+    offline, offline_s = await timed(kb, problem, create_llm("offline", kb=kb, problem=problem))
     if not offline.complete:
         raise SystemExit(f"the offline backend could not plan `{problem}`: {offline.stopped or 'a node failed'}")
     reference = shape(offline)
@@ -259,7 +216,7 @@ def main() -> None:
     parser.add_argument("--problem", default="solar_car")
     parser.add_argument("--delay", type=float, default=0.1, help="seconds the server waits per call")
     parser.add_argument("--concurrency", type=int, default=None, help="client cap (default: the widest level, ≥ 8)")
-    parser.add_argument("--nagle", action="store_true", help="keep Nagle's algorithm on the stub's sockets")
+    parser.add_argument("--nagle", action="store_true", help="turn Nagle's algorithm back on for the stub's sockets")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = parser.parse_args()
     compilation = compile_file(args.file)

@@ -129,6 +129,9 @@ class OpenAIStub:
 
         class Handler(BaseHTTPRequestHandler):
             protocol_version = "HTTP/1.1"
+            # TCP_NODELAY, as asyncio servers (uvicorn, hence vLLM) set it: `http.server` writes a
+            # response's headers and body apart, and with Nagle's algorithm each would wait ~40 ms
+            disable_nagle_algorithm = True
 
             def log_message(self, format: str, *args: Any) -> None:
                 """Quiet."""

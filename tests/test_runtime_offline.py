@@ -84,6 +84,11 @@ def test_offline_plans_the_solar_car(assembly: ir.KnowledgeBase) -> None:
     steps = tuple(Step(s["action"], s["parameters"]) for s in run.leaves())
     report = verify(assembly, assembly.problems["solar_car"], PlanFile("offline", sequence=steps))
     assert report.valid, [f.diagnostic.message for f in report.findings]
+    # texts no plan determines are filled distinctly: no two nodes get the same prompt, as with a model
+    prompts = [run.exchanges[node.exchanges[-1]].messages[0]["content"] for node, _, _ in run.walk() if node.exchanges]
+    assert len(prompts) == len(run.exchanges) > 30 and len(set(prompts)) == len(prompts)
+    guides = [n.parameters["guide"] for n, _, _ in run.walk() if n.task == "PlanAssembly"]
+    assert len(guides) > 2 and all("offline: no model wrote this text; node LOAD/" in g for g in guides[1:])
 
 
 def test_offline_falls_back_to_the_hierarchical_planner_for_the_dinner() -> None:

@@ -255,8 +255,12 @@ class OpenAIChat:
         self.concurrency = concurrency
         self._url = f"{base}/chat/completions"
         self._key = _Secret(key) if key else None
-        self._client: httpx.AsyncClient | None = None
-        self._semaphore: asyncio.Semaphore | None = None
+        # made now, not at the first call, which would wait 100-300 ms more: an httpx client's TLS
+        # set-up, and anyio's asyncio backend, which httpcore loads at its first request
+        import anyio._backends._asyncio  # noqa: F401
+
+        self._client: httpx.AsyncClient | None = self._new_client()
+        self._semaphore: asyncio.Semaphore | None = asyncio.Semaphore(concurrency)
 
     def __repr__(self) -> str:
         return (
@@ -325,12 +329,14 @@ class OpenAIChat:
             body["response_format"] = {"type": "json_schema", "json_schema": spec}
         return body
 
+    def _new_client(self) -> httpx.AsyncClient:
+        headers = {"Authorization": f"Bearer {self._key.reveal()}"} if self._key else {}
+        return httpx.AsyncClient(headers=headers, timeout=httpx.Timeout(self.timeout, connect=self.connect_timeout))
+
     def _session(self) -> tuple[httpx.AsyncClient, asyncio.Semaphore]:
+        """The client and the cap on concurrent requests; made anew after `aclose`."""
         if self._client is None or self._semaphore is None:
-            headers = {"Authorization": f"Bearer {self._key.reveal()}"} if self._key else {}
-            timeout = httpx.Timeout(self.timeout, connect=self.connect_timeout)
-            self._client = httpx.AsyncClient(headers=headers, timeout=timeout)
-            self._semaphore = asyncio.Semaphore(self.concurrency)
+            self._client, self._semaphore = self._new_client(), asyncio.Semaphore(self.concurrency)
         return self._client, self._semaphore
 
     def _scrub(self, text: str) -> str:

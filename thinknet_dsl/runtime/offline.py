@@ -7,7 +7,7 @@ paper's output format, so the whole pipeline (validation included) runs unchange
 matched by its prompt, that is by its task word and parameter values; identical prompts are
 answered in the decomposition's order. Values a flat plan does not determine (texts, lists) are
 taken from the parent where the pattern binds them, else from the parameter's default, else
-filled with a short neutral value saying what the node does.
+filled with a short neutral value saying what the node does and where it stands in the tree.
 """
 
 from __future__ import annotations
@@ -31,10 +31,11 @@ NAME = "offline"
 _FILLERS = {"int": 0, "float": 0.0, "bool": False, "list": []}
 
 
-def _filler(param: ir.Param, word: str, objects: dict[str, Any]) -> Any:
-    """A neutral value for a parameter no plan determines; a text says which step it is."""
+def _filler(param: ir.Param, word: str, objects: dict[str, Any], place: str) -> Any:
+    """A neutral value for a parameter no plan determines; a text says which step it is and where
+    it stands in the tree (`place`), so that no two nodes' prompts are the same, as with a model."""
     if param.type.name == "text":
-        return f"{show_call(word, objects)} (offline: no model wrote this text)"
+        return f"{show_call(word, objects)} (offline: no model wrote this text; node {place})"
     return _FILLERS.get(param.type.name)
 
 
@@ -71,12 +72,12 @@ class Offline:
         self.kb = kb
         self.prompts = PromptEmitter(kb, problem, templates)
         self._answers: dict[str, list[str]] = {}
-        self._index(tree, dict(tree.parameters))
+        self._index(tree, dict(tree.parameters), tree.name)
 
     def __repr__(self) -> str:
         return f"Offline({sum(map(len, self._answers.values()))} answers)"
 
-    def _child_values(self, child: Node, word: ir.Word, parent: dict[str, Any]) -> dict[str, Any]:
+    def _child_values(self, child: Node, word: ir.Word, parent: dict[str, Any], place: str) -> dict[str, Any]:
         decl = self.kb.word(child.name)
         assert decl is not None
         bound = pattern_bindings(self.kb, word)
@@ -93,21 +94,24 @@ class Offline:
             elif param.default is not None:
                 values[param.name] = param.default
             else:
-                values[param.name] = _filler(param, child.name, objects)
+                values[param.name] = _filler(param, child.name, objects, place)
         return values
 
-    def _index(self, node: Node, values: dict[str, Any]) -> None:
-        """Record the answer to `node`'s prompt (with `values`), then its task children's."""
+    def _index(self, node: Node, values: dict[str, Any], place: str) -> None:
+        """Record the answer to the prompt of `node` at `place` (with `values`), then its task children's."""
         if node.name not in self.kb.tasks:
             return
         match = compile_patterns(self.kb.tasks[node.name].sequences).match([c.name for c in node.children])
         assert match is not None, "explain_sequence returns trees that fit the patterns"
-        kids = [(c, self._child_values(c, w, values)) for c, w in zip(node.children, match.words, strict=True)]
+        kids = [
+            (c, self._child_values(c, w, values, f"{place}/{i}"))
+            for i, (c, w) in enumerate(zip(node.children, match.words, strict=True), 1)
+        ]
         answer = {"subtask_sequence": [{"action": c.name, "parameters": v} for c, v in kids]}
         prompt = self.prompts.prompt(node.name, values)
         self._answers.setdefault(prompt, []).append(json.dumps(answer, ensure_ascii=False))
-        for child, child_values in kids:
-            self._index(child, child_values)
+        for i, (child, child_values) in enumerate(kids, 1):
+            self._index(child, child_values, f"{place}/{i}")
 
     async def complete(self, request: Request) -> Reply:
         prompt = next((m.content for m in request.messages if m.role == "user"), "")
