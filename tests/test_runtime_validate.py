@@ -36,7 +36,7 @@ MOUNT = {"p": "shade", "onto": "base"}
 
 def test_a_valid_reply_gives_its_children(validator: ReplyValidator) -> None:
     found = validator.validate("Mount", MOUNT, steps(("Pick", {"p": "shade"}), ("Place", MOUNT)))
-    assert found.ok and found.format_ok and found.parameters_ok
+    assert found.ok and found.format_ok and found.parameters_ok and (found.steps, found.steps_ok) == (2, 2)
     assert [(c.task, c.parameters) for c in found.children] == [
         ("Pick", {"p": "shade"}),
         ("Place", {"p": "shade", "onto": "base", "turns": 3}),
@@ -73,8 +73,10 @@ def test_parameter_errors_are_named_per_step(validator: ReplyValidator) -> None:
         "step 2 `Place`: `onto` is null, but it has no default: give a value",
         "step 2 `Place`: `turns` expects `int`, found three",
     ]
+    assert (found.steps, found.steps_ok) == (2, 0)
     missing = validator.validate("Mount", MOUNT, steps(("Pick", {}), ("Place", MOUNT)))
     assert missing.findings == ["step 1 `Pick`: required parameter `p` is missing"]
+    assert (missing.steps, missing.steps_ok) == (2, 1)
 
 
 def test_an_object_of_another_node_breaks_the_parents_binding(validator: ReplyValidator) -> None:
@@ -84,6 +86,7 @@ def test_an_object_of_another_node_breaks_the_parents_binding(validator: ReplyVa
     assert found.findings == [
         "step 2 `Place`: `onto` is `arm`, but the pattern of `Mount` binds it to the parent's `onto`: use `base`"
     ]
+    assert (found.steps, found.steps_ok) == (2, 1)  # a binding broken is a parameter error of its step
 
 
 def test_garbage_and_wrong_types_from_the_server_fail_the_node(shop: ir.KnowledgeBase) -> None:

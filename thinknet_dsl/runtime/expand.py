@@ -206,6 +206,8 @@ class _Engine:
                 findings=validation.findings,
                 notes=validation.notes,
                 accepted=validation.ok,
+                steps=validation.steps,
+                steps_ok=validation.steps_ok,
             )
             node.exchanges.append(exchange.id)
             if attempt == 1:

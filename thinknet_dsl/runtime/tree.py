@@ -65,6 +65,9 @@ class Exchange(BaseModel):
     findings: list[str] = Field(default_factory=list)
     notes: list[str] = Field(default_factory=list)
     accepted: bool = False
+    steps: int = 0
+    """The subtasks the reply generated; `steps_ok` those whose parameters were all valid."""
+    steps_ok: int = 0
     started_s: float = 0.0
     """When the call started, in seconds since the engine started."""
 

@@ -39,6 +39,10 @@ class Validation:
     notes: list[str] = field(default_factory=list)
     format_ok: bool = True
     parameters_ok: bool = True
+    steps: int = 0
+    """The subtasks the reply generated."""
+    steps_ok: int = 0
+    """Those of them whose parameters were all valid (the paper's parameter success, per subtask)."""
 
     @property
     def ok(self) -> bool:
@@ -116,12 +120,18 @@ class ReplyValidator:
             result.findings.append(f"the sequence does not fit a pattern of `{task}`: {mismatch}")
         result.format_ok = not result.findings
         before = len(result.findings)
+        result.steps = len(steps) + len(problems)
+        clean = set()  # the children whose parameters fit
         for index, action, parameters in steps:
             word = self.kb.word(action)
             if word is not None and action in possible:
+                found = len(result.findings)
                 result.children.append(Child(action, self._parameters(index, word, parameters, result)))
+                if len(result.findings) == found:
+                    clean.add(len(result.children))
         if result.format_ok:
-            self._agree(task, values, result)
+            clean -= self._agree(task, values, result)
+        result.steps_ok = len(clean)
         result.parameters_ok = len(result.findings) == before
         if not result.ok:
             result.children = []
@@ -165,8 +175,9 @@ class ReplyValidator:
             )
         return out
 
-    def _agree(self, task: str, values: Mapping[str, Any], result: Validation) -> None:
-        """Some alignment of the children to the patterns agrees with every binding; else report one's conflicts."""
+    def _agree(self, task: str, values: Mapping[str, Any], result: Validation) -> set[int]:
+        """Some alignment of the children to the patterns agrees with every binding; else report one's
+        conflicts. The (1-based) children in conflict."""
         automaton = self.automaton(task)
         words = [position.word for position in automaton.positions]
         current = {automaton.start}
@@ -178,9 +189,14 @@ class ReplyValidator:
                 if not self._conflicts(task, values, child, words[q])
             }
         if current & automaton.accepting:
-            return
+            return set()
         match = automaton.match([c.task for c in result.children])
         assert match is not None, "the children fit the patterns"
+        conflicted = set()
         for index, (child, word) in enumerate(zip(result.children, match.words, strict=True), 1):
             label = f"step {index} `{child.task}`"
-            result.findings += [f"{label}: {c}" for c in self._conflicts(task, values, child, word)]
+            conflicts = self._conflicts(task, values, child, word)
+            result.findings += [f"{label}: {c}" for c in conflicts]
+            if conflicts:
+                conflicted.add(index)
+        return conflicted
