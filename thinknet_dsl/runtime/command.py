@@ -146,9 +146,9 @@ def plan(
     """Expand PROBLEM's task into a task tree with an LLM, node by node, then verify the plan."""
     from thinknet_dsl.backends.errors import BackendError
     from thinknet_dsl.llm import CachedLLM, LLMError
-    from thinknet_dsl.runtime import Limits, Run, RunFileError, create_llm, expand, start_run
+    from thinknet_dsl.runtime import Limits, Run, RunFileError, create_llm, start_run
     from thinknet_dsl.runtime.allocate import allocate
-    from thinknet_dsl.runtime.repair import reopen, responsible, verify_run
+    from thinknet_dsl.runtime.repair import expand_and_repair
     from thinknet_dsl.runtime.route import planner_llms
     from thinknet_dsl.verify.report import summary
 
@@ -173,24 +173,25 @@ def plan(
     display = _Display(out, sys.stderr.isatty())
     limits = Limits(max_depth=max_depth, max_calls=max_calls, max_tokens=max_tokens, retries=retries)
 
+    def announce(round_number: int, charged: dict[str, list[str]]) -> None:
+        display.close()
+        listed = ", ".join(f"`{path}`" for path in charged)
+        click.echo(f"repair round {round_number}: the plan failed verification; planning {listed} again", err=True)
+
     async def session() -> Report | None:
-        """Expand, verify, and repair for up to `repair_plan` rounds; the last verification (None if incomplete)."""
         try:
-            await expand(kb, run, llm, limits=limits, templates=templates, progress=display, planners=planners)
-            report = verify_run(kb, run, str(out)) if run.complete else None
-            for round_number in range(1, repair_plan + 1):
-                if report is None or report.valid:
-                    break
-                charged = responsible(kb, run, report)
-                listed = ", ".join(f"`{path}`" for path in charged)
-                display.close()
-                click.echo(
-                    f"repair round {round_number}: the plan failed verification; planning {listed} again", err=True
-                )
-                reopen(run, charged, round_number)
-                await expand(kb, run, llm, limits=limits, templates=templates, progress=display, planners=planners)
-                report = verify_run(kb, run, str(out)) if run.complete else None
-            return report
+            return await expand_and_repair(
+                kb,
+                run,
+                llm,
+                rounds=repair_plan,
+                source=str(out),
+                on_round=announce,
+                limits=limits,
+                templates=templates,
+                progress=display,
+                planners=planners,
+            )
         finally:
             display.close()
             for backend in {llm, *planners.values()}:

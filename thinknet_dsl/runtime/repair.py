@@ -16,13 +16,14 @@ ancestor both charged, only the ancestor is reopened (with both sets of findings
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from typing import TYPE_CHECKING
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any
 
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime.tree import Repair, Run, TaskNode
 
 if TYPE_CHECKING:
+    from thinknet_dsl.llm.base import LLM
     from thinknet_dsl.verify.findings import Finding
     from thinknet_dsl.verify.report import Report
 
@@ -141,3 +142,32 @@ def verify_run(kb: ir.KnowledgeBase, run: Run, source: str) -> Report:
     plan, _ = parse_plan(run.model_dump_json(), source)
     assert plan is not None, "a run file always has the shape of one"
     return verify(kb, kb.problems[run.problem], plan)
+
+
+async def expand_and_repair(
+    kb: ir.KnowledgeBase,
+    run: Run,
+    llm: LLM,
+    *,
+    rounds: int = 0,
+    source: str = "run",
+    on_round: Callable[[int, dict[str, list[str]]], None] | None = None,
+    **options: Any,
+) -> Report | None:
+    """Expand `run`, verify it, and for up to `rounds` rounds plan the subtrees charged with its
+    errors again (`on_round` is told each round's charges). The last verification, None if the
+    run is incomplete. `options` go to `expand` (limits, templates, progress, planners)."""
+    from thinknet_dsl.runtime.expand import expand
+
+    await expand(kb, run, llm, **options)
+    report = verify_run(kb, run, source) if run.complete else None
+    for round_number in range(1, rounds + 1):
+        if report is None or report.valid:
+            break
+        charged = responsible(kb, run, report)
+        if on_round is not None:
+            on_round(round_number, charged)
+        reopen(run, charged, round_number)
+        await expand(kb, run, llm, **options)
+        report = verify_run(kb, run, source) if run.complete else None
+    return report

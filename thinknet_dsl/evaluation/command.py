@@ -1,0 +1,105 @@
+"""`tnetc eval`: the paper's rates measured on every problem, N samples per LLM spec, side by side."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import re
+from pathlib import Path
+
+import click
+
+from thinknet_dsl.cli import PLANNERS_MISSING, _fail, _usable, with_cache_options
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "run"
+
+
+async def _trials(kb, spec: str, problems: list[str], samples: int, concurrency: int, limits, rounds: int, base_url):
+    """The trials of one knowledge base with one spec: one backend per problem, shared by its samples."""
+    from thinknet_dsl.evaluation.run import evaluate
+    from thinknet_dsl.runtime import create_llm
+
+    made = {}
+
+    def llm_for(problem: str, sample: int):
+        if problem not in made:
+            made[problem] = create_llm(spec, kb=kb, problem=problem, base_url=base_url)
+        return made[problem]
+
+    try:
+        return await evaluate(
+            kb, problems, llm_for, samples, concurrency=concurrency, limits=limits, repair_rounds=rounds
+        )
+    finally:
+        for llm in made.values():
+            await llm.aclose()
+
+
+@click.command(name="eval")
+@click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--llm", "specs", multiple=True, default=["offline"], show_default=True, help="Repeat to compare.")
+@click.option("--samples", type=click.IntRange(min=1), default=1, show_default=True, help="Runs per problem.")
+@click.option("--problem", "problems", multiple=True, help="Only these problems (repeatable; default: all).")
+@click.option("--concurrency", type=click.IntRange(min=1), default=4, show_default=True, help="Runs at once.")
+@click.option("--repair-plan", type=click.IntRange(min=0), default=0, show_default=True, metavar="ROUNDS")
+@click.option("--max-calls", type=click.IntRange(min=1), default=1000, show_default=True, help="Per run.")
+@click.option("--max-depth", type=click.IntRange(min=1), default=16, show_default=True)
+@click.option("--base-url", default=None, help="For `openai:` specs (default: $TNETC_LLM_BASE_URL or OpenAI).")
+@click.option("--json", "json_out", type=click.Path(dir_okay=False, path_type=Path), default=None)
+@click.option("--report", type=click.Path(file_okay=False, path_type=Path), default=None, help="Markdown + HTML.")
+@with_cache_options
+def evaluate_command(
+    files: tuple[Path, ...],
+    specs: tuple[str, ...],
+    samples: int,
+    problems: tuple[str, ...],
+    concurrency: int,
+    repair_plan: int,
+    max_calls: int,
+    max_depth: int,
+    base_url: str | None,
+    json_out: Path | None,
+    report: Path | None,
+    cache_dir: Path | None,
+    no_cache: bool,
+) -> None:
+    """Plan every problem of FILES (or those named) N times with each LLM and measure the paper's
+    format, parameter and plan success rates, with executability, goal recall, calls and tokens."""
+    from thinknet_dsl.evaluation.report import Evaluation, as_json, markdown, run_page
+    from thinknet_dsl.llm import LLMError
+    from thinknet_dsl.runtime import Limits
+
+    limits = Limits(max_calls=max_calls, max_depth=max_depth)
+    evaluations = []
+    for file in files:
+        kb = _usable(file, cache_dir, no_cache, "Nothing was evaluated.").kb
+        chosen = list(problems) or [name for name, p in kb.problems.items() if p.goal]
+        unknown = [name for name in chosen if name not in kb.problems]
+        if unknown:
+            _fail(f"{file}: no problem {', '.join(f'`{n}`' for n in unknown)} (it has: {', '.join(kb.problems)})")
+        for spec in specs:
+            try:
+                trials = asyncio.run(_trials(kb, spec, chosen, samples, concurrency, limits, repair_plan, base_url))
+            except LLMError as error:
+                _fail(f"--llm {spec}: {error}")
+            except ImportError:
+                _fail(PLANNERS_MISSING)
+            evaluations.append(Evaluation(str(file), spec, trials))
+    table = markdown(evaluations)
+    click.echo(table, nl=False)
+    if json_out is not None:
+        json_out.write_text(json.dumps(as_json(evaluations), indent=1) + "\n", encoding="utf-8")
+    if report is not None:
+        report.mkdir(parents=True, exist_ok=True)
+        (report / "report.md").write_text("# Evaluation\n\n" + table, encoding="utf-8")
+        for evaluation in evaluations:
+            folder = report / _slug(Path(evaluation.file).stem) / _slug(evaluation.llm)
+            folder.mkdir(parents=True, exist_ok=True)
+            for trial in evaluation.trials:
+                name = f"{trial.metrics.problem}-{trial.metrics.sample}"
+                title = f"{trial.metrics.problem}, sample {trial.metrics.sample}, {evaluation.llm}"
+                (folder / f"{name}.html").write_text(run_page(trial, title), encoding="utf-8")
+                trial.run.save(folder / f"{name}.run.json")
+        click.echo(f"Report written to {report}/ (report.md, one HTML page and run file per run).", err=True)

@@ -1,0 +1,103 @@
+"""Running an evaluation: every chosen problem, N samples, planned with one LLM spec, then verified
+(and simulated, where a simulator is given) and measured.
+
+Runs go concurrently, at most `concurrency` at once; each run's own calls are concurrent as the
+runtime makes them. Samples of one problem differ only where the backend does (a model's sampling,
+the fault injector's seed); `offline` gives the same run every time.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from thinknet_dsl.evaluation.metrics import RunMetrics, measure
+from thinknet_dsl.llm.base import LLM
+from thinknet_dsl.model import ir
+from thinknet_dsl.runtime.expand import Limits, start_run
+from thinknet_dsl.runtime.repair import expand_and_repair
+from thinknet_dsl.runtime.tree import Run
+from thinknet_dsl.verify.execute import execute
+from thinknet_dsl.verify.objects import Objects
+from thinknet_dsl.verify.plan import Step
+
+Simulator = Callable[[ir.KnowledgeBase, str, Sequence[Step]], bool]
+"""Whether a plan's steps reach every goal of the named problem in simulation."""
+
+LLMFactory = Callable[[str, int], LLM]
+"""The backend for a problem and a sample number (the caller closes what it made)."""
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One measured run, with the run itself (for reports)."""
+
+    metrics: RunMetrics
+    run: Run
+
+
+def _reached(kb: ir.KnowledgeBase, problem: ir.Problem, steps: Sequence[Step], executed: int) -> int:
+    """How many goal atoms hold after the first `executed` steps."""
+    prefix = execute(kb, problem, steps[:executed], Objects(kb, problem))
+    return len(problem.goal) - len(prefix.unmet)
+
+
+async def trial(
+    kb: ir.KnowledgeBase,
+    problem: str,
+    sample: int,
+    llm: LLM,
+    *,
+    limits: Limits,
+    repair_rounds: int = 0,
+    simulate: Simulator | None = None,
+) -> Trial:
+    """Plan `problem` once with `llm`, verify (repairing up to `repair_rounds` rounds), simulate, measure."""
+    began = time.perf_counter()
+    run = start_run(kb, problem, llm.name)
+    report = await expand_and_repair(kb, run, llm, rounds=repair_rounds, source=f"{problem}#{sample}", limits=limits)
+    wall = time.perf_counter() - began
+    declared = kb.problems[problem]
+    steps = tuple(Step(s["action"], s["parameters"]) for s in run.leaves())
+    executed = report.execution.executed if report is not None else 0
+    simulated = None
+    if simulate is not None and report is not None and report.valid:
+        simulated = await asyncio.to_thread(simulate, kb, problem, steps)
+    metrics = measure(
+        run,
+        sample=sample,
+        goals=len(declared.goal),
+        goals_reached=_reached(kb, declared, steps, executed) if report is not None else 0,
+        plan_steps=len(steps),
+        executable_steps=executed,
+        symbolic_ok=report is not None and report.valid,
+        simulated_ok=simulated,
+        wall_s=wall,
+    )
+    return Trial(metrics, run)
+
+
+async def evaluate(
+    kb: ir.KnowledgeBase,
+    problems: Sequence[str],
+    llm_for: LLMFactory,
+    samples: int,
+    *,
+    concurrency: int = 4,
+    limits: Limits | None = None,
+    repair_rounds: int = 0,
+    simulate: Simulator | None = None,
+) -> list[Trial]:
+    """Every problem `samples` times, at most `concurrency` runs at once, in (problem, sample) order."""
+    gate = asyncio.Semaphore(concurrency)
+
+    async def one(problem: str, sample: int) -> Trial:
+        async with gate:
+            llm = llm_for(problem, sample)
+            return await trial(
+                kb, problem, sample, llm, limits=limits or Limits(), repair_rounds=repair_rounds, simulate=simulate
+            )
+
+    return list(await asyncio.gather(*(one(p, s) for p in problems for s in range(samples))))
