@@ -150,6 +150,7 @@ class _Commands(click.Group):
 ELSEWHERE: dict[str, str] = {
     # command name: "module:click command", one line per command defined outside this module
     "plan": "thinknet_dsl.runtime.command:plan",
+    "eval": "thinknet_dsl.evaluation.command:evaluate_command",
 }
 
 
