@@ -1,4 +1,4 @@
-"""Shared fixtures: the Node tools of tests/node/ (installed by `.ci/run` with `npm ci`)."""
+"""Shared fixtures: tools the tests drive (Node packages of tests/node/, Vim), installed by `.ci/run`."""
 
 from __future__ import annotations
 
@@ -11,13 +11,24 @@ import pytest
 NODE_TOOLS = Path(__file__).parent / "node"
 
 
+def missing(message: str) -> None:
+    """A tool a test needs is not installed: skip here, fail in CI (CI=true), where `.ci/run` installs it."""
+    if os.environ.get("CI"):
+        pytest.fail(message)
+    pytest.skip(message)
+
+
+def need(*programs: str) -> None:
+    """Skip (fail in CI) unless every program is on PATH."""
+    absent = [p for p in programs if not shutil.which(p)]
+    if absent:
+        missing(f"not on PATH: {', '.join(absent)} (`.ci/run` installs them)")
+
+
 @pytest.fixture(scope="session")
 def node_modules() -> Path:
     """tests/node/node_modules: skipped where it was not installed, a failure in CI (CI=true)."""
     modules = NODE_TOOLS / "node_modules"
-    if modules.is_dir() and shutil.which("node"):
-        return modules
-    message = "the Node tools are not installed: run `npm ci --prefix tests/node`"
-    if os.environ.get("CI"):
-        pytest.fail(message)
-    pytest.skip(message)
+    if not (modules.is_dir() and shutil.which("node")):
+        missing("the Node tools are not installed: run `npm ci --prefix tests/node`")
+    return modules
