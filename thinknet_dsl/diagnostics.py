@@ -41,7 +41,8 @@ def _codes(*rows: tuple[str, str, Severity, str]) -> dict[str, Code]:
 E, W = Severity.ERROR, Severity.WARNING
 
 #: The one table of codes. Families: TN0 input, TN1 syntax, TN2 names and types,
-#: TN3 structure and recursion, TN4 problems, TN5 examples and tests, TN7 plan verification.
+#: TN3 structure and recursion, TN4 problems, TN5 examples and tests, TN6 style (`tnetc lint`),
+#: TN7 plan verification.
 CODES: dict[str, Code] = _codes(
     ("TN001", "unreadable-file", E, "A file cannot be read or is not UTF-8 text."),
     ("TN002", "import-not-found", E, "An `import` names a file that does not exist."),
@@ -89,6 +90,13 @@ CODES: dict[str, Code] = _codes(
     ("TN502", "example-bad-input", E, "An example's input does not fit the task's parameters."),
     ("TN503", "example-bad-argument", E, "An example's output step is not a subtask or has a bad argument."),
     ("TN504", "test-bad-reference", E, "A test refers to something that does not exist."),
+    ("TN600", "unused-suppression", W, "A `// tnet: ignore[...]` comment suppresses nothing, or is malformed."),
+    ("TN601", "task-word-naming", W, "A task word's name is neither PascalCase nor ALL-CAPS."),
+    ("TN602", "snake-case-naming", W, "A type, predicate, parameter, object or entity name is not snake_case."),
+    ("TN603", "missing-task-doc", W, "A task has no doc text, so its prompt has no introduction."),
+    ("TN604", "missing-parameter-description", W, "A task word's parameter has no description for the LLM."),
+    ("TN605", "missing-subtask-description", W, "A subtask has no description in its task and no doc of its own."),
+    ("TN606", "overlong-pattern", Severity.INFO, "A sequence pattern allows replies of more than 12 task words."),
     ("TN701", "step-not-executable", E, "A plan step's action has a precondition that does not hold."),
     ("TN702", "unknown-action", E, "A plan step names no action (a task is not executable); a node no task word."),
     ("TN703", "unknown-object", E, "A plan names an object the problem does not have, or an ambiguous alias."),

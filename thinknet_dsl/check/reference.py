@@ -11,6 +11,7 @@ import textwrap
 
 from thinknet_dsl.check import RULE_DOCS
 from thinknet_dsl.diagnostics import CODES
+from thinknet_dsl.lint import DOCS as LINT_DOCS
 from thinknet_dsl.verify.codes import DOCS as VERIFY_DOCS
 
 _OTHER_DOCS = {
@@ -139,7 +140,7 @@ _OTHER_DOCS = {
 def _body(code: str) -> str:
     if code in RULE_DOCS:
         return RULE_DOCS[code].partition("\n")[2].strip()  # the first line repeats the summary
-    return textwrap.dedent(_OTHER_DOCS.get(code) or VERIFY_DOCS.get(code, "")).strip()
+    return LINT_DOCS.get(code) or textwrap.dedent(_OTHER_DOCS.get(code) or VERIFY_DOCS.get(code, "")).strip()
 
 
 def explain(code: str) -> str:
@@ -156,6 +157,7 @@ _FAMILIES = {
     "TN3": "Structure and recursion",
     "TN4": "Problems",
     "TN5": "Examples and tests",
+    "TN6": "Style and suppressions (`tnetc lint`)",
     "TN7": "Plan verification (`tnetc verify`)",
     "TN8": "The planning runtime (`tnetc plan`)",
 }

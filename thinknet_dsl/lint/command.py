@@ -1,0 +1,114 @@
+"""The click commands `tnetc lint` and `tnetc rule`."""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from dataclasses import replace
+from importlib import metadata
+from pathlib import Path
+
+import click
+
+from thinknet_dsl import render
+from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, _compile, _emit_text, _fail, stdout_or_file, with_cache_options
+from thinknet_dsl.diagnostics import CODES, did_you_mean
+from thinknet_dsl.lint.config import LEVELS, Config, ConfigError, find_config, load_config
+from thinknet_dsl.lint.discover import DiscoveryError, discover
+from thinknet_dsl.lint.engine import Report, lint
+
+FORMATS = ("text", "concise", "json", "sarif", "github")
+
+
+def _version() -> str:
+    try:
+        return metadata.version("thinknet-dsl")
+    except metadata.PackageNotFoundError:
+        return "0.0.0"
+
+
+def _rendered(report: Report, fmt: str) -> str:
+    findings = report.findings
+    if fmt == "text":
+        return render.text(findings, render.disk_lines())
+    if fmt == "concise":
+        return render.concise(findings)
+    if fmt == "json":
+        return render.as_json(findings)
+    if fmt == "github":
+        from thinknet_dsl.lint.github import annotations
+
+        return annotations(findings)
+    from thinknet_dsl.lint.sarif import sarif
+
+    log = sarif(findings, render.disk_lines(), Path.cwd(), _version())
+    return json.dumps(log, indent=2, ensure_ascii=False) + "\n"
+
+
+def _config(paths: tuple[Path, ...], config_file: Path | None, fail_on: str | None) -> Config:
+    found = config_file or find_config(paths)
+    config = load_config(found) if found else Config()
+    return replace(config, fail_on=fail_on) if fail_on else config
+
+
+@click.command(name="lint")
+@click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--format", "fmt", type=click.Choice(FORMATS), default="text", show_default=True)
+@click.option(
+    "--fail-on",
+    type=click.Choice(LEVELS),
+    default=None,
+    help="The least severity that makes the exit code 1 (default: the configuration's `fail-on`, else error).",
+)
+@click.option(
+    "--config",
+    "config_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="The tnet.toml or pyproject.toml to use (default: the nearest to PATHS).",
+)
+@stdout_or_file("report")
+@with_cache_options
+def lint_command(
+    paths: tuple[Path, ...],
+    fmt: str,
+    fail_on: str | None,
+    config_file: Path | None,
+    out: Path | None,
+    cache_dir: Path | None,
+    no_cache: bool,
+) -> None:
+    """Lint PATHS (.tnet files, and folders searched for them): every check rule and the style rules."""
+    try:
+        files = discover(paths)
+        config = _config(paths, config_file, fail_on)
+    except (DiscoveryError, ConfigError) as error:
+        _fail(str(error))
+    report = lint(files, config, lambda path: _compile(path, cache_dir, no_cache))
+    if report.unreadable:
+        _fail("; ".join(report.unreadable))
+    _emit_text(_rendered(report, fmt), out)
+    if fmt in ("text", "concise", "github"):
+        summary = render.summary(report.findings, report.files)
+        click.echo(f"{summary[:-1]}; {report.suppressed} suppressed." if report.suppressed else summary, err=True)
+    sys.exit(EXIT_FINDINGS if config.fails(report.findings) else EXIT_OK)
+
+
+def _terminal(reference: str) -> str:
+    """A code's reference with its headings raised two levels, to read on its own."""
+    return re.sub(r"^###(#?) ", r"#\1 ", reference, flags=re.MULTILINE)
+
+
+@click.command(name="rule")
+@click.argument("code")
+def rule_command(code: str) -> None:
+    """Explain the rule CODE (`TN306`, or its name `unused-subtask`): what it reports, why, and the fix."""
+    from thinknet_dsl.check.reference import explain
+
+    names = {meta.name: meta.id for meta in CODES.values()}
+    found = code.upper() if code.upper() in CODES else names.get(code.lower())
+    if found is None:
+        hint = did_you_mean(code, [*CODES, *names])
+        _fail(f"unknown rule `{code}`" + (f"; {hint}" if hint else "; the codes are listed in docs/diagnostics.md"))
+    click.echo(_terminal(explain(found)), nl=False)

@@ -1,0 +1,151 @@
+"""Inline suppression: `// tnet: ignore[CODE, ...]` comments, and TN600 for those that do nothing.
+
+A comment after code covers its own line. A comment on a line of its own covers the next line
+of code (doc comments and other comments between are skipped); when that line starts a
+top-level declaration, it covers the whole declaration, up to the next one. Errors cannot be
+suppressed: `tnetc compile` would refuse the knowledge base all the same.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+from thinknet_dsl.diagnostics import CODES, Diagnostic, Severity, did_you_mean
+from thinknet_dsl.model.ir import Span
+from thinknet_dsl.syntax.comments import Comment, comments
+
+UNUSED = "TN600"
+
+_DIRECTIVE = re.compile(r"//\s*tnet\s*:")
+_FORM = re.compile(r"//\s*tnet\s*:\s*ignore\s*\[(?P<codes>[^\]]*)\]")
+_CODE = re.compile(r"[^,\s]+")
+_FORM_HELP = "write `// tnet: ignore[TN306]`, or several codes: `// tnet: ignore[TN306, TN308]`"
+
+DOC = """
+    ## What it does
+    Reports a `// tnet: ignore[...]` comment, or one of its codes, that suppresses no finding:
+    nothing with that code is on the lines it covers (any more), the code is unknown, the code
+    is an error's (errors cannot be suppressed), or the comment is malformed. A code that the
+    configuration does not select is not reported.
+
+    A comment after code covers its line; a comment on a line of its own covers the next line
+    of code, or the whole declaration that starts there.
+
+    ## Why is this bad?
+    A stale suppression hides the next real finding at that place, and a malformed one
+    suppresses nothing while it seems to.
+
+    ## Example
+    ```tnet
+    // tnet: ignore[TN306]
+    task Tidy(p: part "the part") { subtasks Stow "put it away"; sequence Stow(p) }
+    ```
+
+    ## Use instead
+    ```tnet
+    task Tidy(p: part "the part") { subtasks Stow "put it away"; sequence Stow(p) }
+    ```
+"""
+
+
+@dataclass(frozen=True)
+class Suppression:
+    """One code of one suppression comment: where the code is written and the lines it covers."""
+
+    code: str
+    span: Span
+    lines: range
+
+
+def _next_code_line(lines: Sequence[str], after: int) -> int | None:
+    """The 1-based number of the first line after line `after` that is neither blank nor a comment."""
+    for number in range(after + 1, len(lines) + 1):
+        text = lines[number - 1].strip()
+        if text and not text.startswith("//"):
+            return number
+    return None
+
+
+def _covered(comment: Comment, lines: Sequence[str], starts: Sequence[int]) -> range:
+    if not comment.own_line:
+        return range(comment.line, comment.line + 1)
+    target = _next_code_line(lines, comment.line)
+    if target is None:
+        return range(0)
+    if target not in starts:
+        return range(comment.line + 1, target + 1)
+    following = [start for start in starts if start > target]
+    return range(comment.line + 1, (following[0] if following else len(lines) + 1))
+
+
+def _finding(span: Span, message: str, help: str | None) -> Diagnostic:
+    return Diagnostic(UNUSED, message, span, help=help)
+
+
+def _problem(code: str) -> tuple[str, str | None] | None:
+    """Why `code` cannot be suppressed, with a help line; None if it can."""
+    if code not in CODES:
+        return f"`{code}` is not a diagnostic code", did_you_mean(code, CODES) or "see `tnetc rule CODE`"
+    if CODES[code].severity is Severity.ERROR or code == UNUSED:
+        return f"`{code}` cannot be suppressed", "fix the finding instead"
+    return None
+
+
+def read_suppressions(text: str, file: str, starts: Sequence[int]) -> tuple[list[Suppression], list[Diagnostic]]:
+    """The suppressions of a file's `text`, and TN600 findings for malformed ones or unsuppressible codes.
+
+    `starts` are the lines where the file's top-level declarations start, in order."""
+    lines = text.splitlines()
+    found: list[Suppression] = []
+    problems: list[Diagnostic] = []
+    for comment in comments(text):
+        if not _DIRECTIVE.match(comment.text):
+            continue
+        whole = Span(file, comment.line, comment.column, comment.line, comment.column + len(comment.text))
+        form = _FORM.match(comment.text)
+        codes = list(_CODE.finditer(form["codes"])) if form else []
+        if not codes:
+            problems.append(_finding(whole, "malformed suppression comment", _FORM_HELP))
+            continue
+        covered = _covered(comment, lines, starts)
+        for match in codes:
+            start = comment.column + form.start("codes") + match.start()
+            span = Span(file, comment.line, start, comment.line, start + len(match[0]))
+            code = match[0].upper()
+            problem = _problem(code)
+            if problem:
+                problems.append(_finding(span, *problem))
+            else:
+                found.append(Suppression(code, span, covered))
+    return found, problems
+
+
+def apply_suppressions(
+    findings: Iterable[Diagnostic], suppressions: Iterable[Suppression]
+) -> tuple[list[Diagnostic], list[Diagnostic]]:
+    """The findings no suppression covers, and a TN600 finding for each suppression that covered none."""
+    by_place: dict[tuple[str, str], list[Suppression]] = {}
+    for suppression in suppressions:
+        by_place.setdefault((suppression.span.file, suppression.code), []).append(suppression)
+    used: set[Suppression] = set()
+    kept: list[Diagnostic] = []
+    for finding in findings:
+        span = finding.span
+        covering = [s for s in by_place.get((span.file, finding.code), []) if span.line in s.lines] if span else []
+        if covering and not finding.is_error:
+            used.update(covering)
+        else:
+            kept.append(finding)
+    unused = [
+        _finding(
+            s.span,
+            f"unused suppression: no {s.code} finding on the lines it covers",
+            "delete this code from the comment",
+        )
+        for places in by_place.values()
+        for s in places
+        if s not in used
+    ]
+    return kept, unused
