@@ -13,8 +13,10 @@ from hypothesis import strategies as st
 from thinknet_dsl.backends.thinknet_kb import read_kb_json
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.compare import strip_spans
-from thinknet_dsl.syntax.format import format_module, format_pattern
+from thinknet_dsl.syntax.comments import comments
+from thinknet_dsl.syntax.format import FormatError, format_module, format_pattern, format_source
 from thinknet_dsl.syntax.parse import fold, parse_text
+from thinknet_dsl.syntax.placement import place
 
 REFERENCE = Path(__file__).parent.parent.parent / "shared" / "reference" / "think_net_prompt" / "planner_LOAD.json"
 EXAMPLES = sorted((Path(__file__).resolve().parent.parent / "examples").glob("*.tnet"))
@@ -214,8 +216,8 @@ def test_layout_of_an_action() -> None:
     }
     """
     assert format_module(parsed(source)) == (
+        "/// Take one part with the gripper.\n"
         'action PickPart(part: part "the single part to take") {\n'
-        '  "Take one part with the gripper."\n'
         "  requires hand_empty, identified(part)\n"
         "  effect   holding(part), not hand_empty\n"
         "  skill    arm.pick(part)\n"
@@ -224,9 +226,30 @@ def test_layout_of_an_action() -> None:
 
 
 def test_layout_between_declarations() -> None:
-    source = "type a type b predicate p predicate q(x: a) /// doc\npredicate r action A {} action B {}"
+    source = "type a type b predicate p predicate q(x: a) /// doc\n/// more\npredicate r action A {} action B {}"
     assert format_module(parsed(source)) == (
-        "type a\ntype b\n\npredicate p\npredicate q(x: a)\n\n/// doc\npredicate r\n\naction A {}\n\naction B {}\n"
+        'type a\ntype b\n\npredicate p\npredicate q(x: a)\npredicate r "doc more"\n\naction A {}\n\naction B {}\n'
+    )
+
+
+def test_docs_of_bodied_declarations_are_wrapped_doc_comments_or_leading_strings() -> None:
+    words = " ".join(["word"] * 30)  # 149 columns: two `///` lines
+    source = f'task T {{ "{words}" }} robot r {{ "{words}" }} manager T {{ "short" }}'
+    assert formatted(source) == (
+        f"/// {' '.join(['word'] * 19)}\n/// {' '.join(['word'] * 11)}\ntask T {{}}\n\n"
+        f'robot r {{\n  """\n    {words[:94]}\n    {words[95:]}\n  """\n}}\n\n'
+        'manager T {\n  "short"\n}\n'
+    )
+
+
+def test_a_doc_that_doc_comments_cannot_carry_stays_a_string() -> None:
+    module = ir.Module(path="<string>", declarations=(ir.Action(name="A", doc=" padded"),))
+    assert assert_round_trip(module) == 'action A {\n  " padded"\n}\n'
+
+
+def test_predicate_docs_follow_one_line_parameters_on_the_next_line() -> None:
+    assert formatted('predicate on(x: item, y: item) "x lies on y" predicate free "nothing held"') == (
+        'predicate on(x: item, y: item)\n  "x lies on y"\npredicate free "nothing held"\n'
     )
 
 
@@ -239,9 +262,18 @@ def test_problem_objects_one_per_line() -> None:
         "    b: part\n"
         '    s: screw[2] "tiny" aka "bolt"\n'
         "  }\n"
-        "  goal    { at(s_2) }\n"
+        "  goal {\n"
+        "    at(s[2])\n"
+        "  }\n"
         "}\n"
     )
+
+
+def test_counted_objects_keep_their_brackets_where_the_module_counts_them() -> None:
+    source = "problem p { objects { s: screw[2] } init { at(s[2]), at(s_3), at(t_1) } task T(s[1]) }"
+    text = formatted(source)
+    assert "at(s[2]), at(s_3), at(t_1)" in text  # s_3 is beyond the count, t is not counted
+    assert "task T(s[1])" in text
 
 
 def test_empty_module() -> None:
@@ -260,7 +292,7 @@ def test_empty_module() -> None:
         ("A (B C)", "A (B C)"),
         ("(A | B) | C", "(A | B) | C"),
         ("A{0,1} B{2,} C{0,} D{1,} E{3,3} F{1,2}", "A? B{2,} C* D+ E{3} F{1,2}"),
-        ("(A(x) B(y=1))+ C", "(A(x) B(y=1))+ C"),
+        ("(A(x) B(y=1))+ C", "(A(x) B(y = 1))+ C"),
     ],
 )
 def test_pattern_precedence(source: str, expected: str) -> None:
@@ -292,17 +324,45 @@ def test_one_line_strings(text: str, literal: str) -> None:
     assert assert_round_trip(module) == f"domain d {literal}\n"
 
 
+def rule_module(rule: str) -> ir.Module:
+    return ir.Module(path="<string>", declarations=(ir.Task(name="T", rules=(rule,)),))
+
+
 def test_multi_line_text_uses_long_strings() -> None:
-    doc = '识别零件。\n  then "quote" and """triple""" and \\n literally\n\nend'
-    text = assert_round_trip(task_with(word("A"), doc=doc))
-    assert text.startswith('task T {\n  """\n  识别零件。\n    then "quote"')
+    rule = '识别零件。\n  then "quote" and """triple""" and \\n literally\n\nend'
+    text = assert_round_trip(rule_module(rule))
+    assert text.startswith('task T {\n  rule """\n    识别零件。\n      then "quote"')
+    assert text.endswith('\n\n    end\n  """\n}\n')
     assert '\\"""triple\\"""' in text
 
 
-@pytest.mark.parametrize("doc", [" leading\nx", "trailing\n", "a\n   \nb", "a\n\t\nb"])
-def test_multi_line_text_that_dedenting_would_change(doc: str) -> None:
-    text = assert_round_trip(task_with(word("A"), doc=doc))
-    assert '"""' not in text or doc == "a\n\t\nb"
+def test_multi_line_doc_comments_keep_their_lines() -> None:
+    doc = "识别零件。\n  then step by step\n\nend"
+    assert assert_round_trip(task_with(word("A"), doc=doc)).startswith(
+        "/// 识别零件。\n///   then step by step\n///\n/// end\n"
+    )
+
+
+@pytest.mark.parametrize("rule", [" leading\nx", "trailing\n", "a\n   \nb", "a\n\t\nb"])
+def test_multi_line_text_that_dedenting_would_change(rule: str) -> None:
+    text = assert_round_trip(rule_module(rule))
+    assert '"""' not in text or rule == "a\n\t\nb"
+
+
+def test_long_text_is_wrapped_into_a_long_string_within_the_width() -> None:
+    rule = " ".join(f"word{i}" for i in range(40))  # 269 columns
+    text = assert_round_trip(rule_module(rule))
+    lines = text.splitlines()
+    assert lines[1] == '  rule """' and lines[-2] == '  """'
+    assert all(len(line) <= 100 and line.startswith("    word") for line in lines[2:-2])
+    assert len(lines) == 4 + 3
+
+
+def test_wrapping_never_starts_a_line_with_a_list_item() -> None:
+    """A line starting `2. ` would not be joined back to the one before: the break goes elsewhere."""
+    rule = "x" * 90 + " 2. y " + "z" * 90
+    text = assert_round_trip(rule_module(rule))
+    assert "\n    2. " not in text
 
 
 @pytest.mark.parametrize("doc", ["one line", "two\nlines", "", "  padded", "a\n\nb"])
@@ -405,12 +465,16 @@ BROKEN_PARAMS = (
     [
         (
             f"action Fasten({LONG_PARAMS}) {{ skill arm.fasten }}",
-            f"action Fasten{BROKEN_PARAMS} {{\n  skill arm.fasten\n}}\n",
+            f"action Fasten{BROKEN_PARAMS} {{\n  skill arm.fasten()\n}}\n",
         ),
         (f"action Fasten({LONG_PARAMS}) {{}}", f"action Fasten{BROKEN_PARAMS} {{}}\n"),
         (f'task Fasten({LONG_PARAMS}) {{ rule "r" }}', f'task Fasten{BROKEN_PARAMS} {{\n  rule "r"\n}}\n'),
         (f"predicate fastened({LONG_PARAMS})", f"predicate fastened{BROKEN_PARAMS}\n"),
-        (f"/// Doc.\npredicate fastened({LONG_PARAMS})", f"/// Doc.\npredicate fastened{BROKEN_PARAMS}\n"),
+        (f"/// Doc.\npredicate fastened({LONG_PARAMS})", f'predicate fastened{BROKEN_PARAMS} "Doc."\n'),
+        (
+            f"/// Doc.\n///\n/// More.\npredicate fastened({LONG_PARAMS})",
+            f"/// Doc.\n///\n/// More.\npredicate fastened{BROKEN_PARAMS}\n",
+        ),
         (f'predicate fastened({LONG_PARAMS}) " padded doc"', f'predicate fastened{BROKEN_PARAMS} " padded doc"\n'),
     ],
 )
@@ -439,8 +503,8 @@ def test_described_subtasks_are_one_a_line_in_a_column() -> None:
     source = f"task Assemble {{ subtasks {subtasks} }}"
     assert formatted(source) == (
         "task Assemble {\n"
-        '  subtasks LocateParts   "find and locate every part",\n'
-        '           PickParts     "take out every part",\n'
+        '  subtasks LocateParts    "find and locate every part",\n'
+        '           PickParts      "take out every part",\n'
         "           ClassifyParts\n"
         "}\n"
     )
@@ -452,7 +516,7 @@ def test_subtask_descriptions_align_under_the_longest_name_even_when_empty() -> 
         "task T {\n"
         "  subtasks A,\n"
         "           LongerName,\n"
-        '           B          ""\n'
+        '           B           ""\n'
         "  sequence A\n"
         '  clarify  x "say x"\n'
         "}\n"
@@ -474,7 +538,7 @@ def test_subtasks_without_descriptions_break_only_past_100_columns(names: list[s
 
 
 def test_one_described_subtask_stays_on_its_line() -> None:
-    assert formatted('task T { subtasks A "only one" }') == 'task T {\n  subtasks A "only one"\n}\n'
+    assert formatted('task T { subtasks A "only one" }') == 'task T {\n  subtasks A  "only one"\n}\n'
 
 
 @pytest.mark.parametrize(("last", "broken"), [("clean(base)", False), ("clean(base_plate)", True)])
@@ -512,15 +576,30 @@ def test_long_name_lists_break_aligned_after_the_keyword() -> None:
     )
 
 
-def test_long_objects_continue_with_aliases_and_properties() -> None:
-    aliases = '"half ball", "dome", "lamp shade", "the white cover on top"'
+@pytest.mark.parametrize("last", ["the white cover on top", "the white cover on top!"])
+def test_long_objects_continue_under_the_description(last: str) -> None:
+    """`    shade: part ` puts the description at column 17; the continuation is exactly 100 columns wide."""
+    aliases = f'"half ball", "dome", "lamp shade", "{last}"'
     source = f'problem p {{ objects {{ shade: part "half a ping-pong ball" aka {aliases} {{ color = "white" }} }} }}'
+    under = " " * 16
+    rest = (
+        f'{under}aka {aliases} {{ color = "white" }}'
+        if len(last) < 24
+        else f'{under}aka {aliases}\n{under}{{ color = "white" }}'
+    )
+    assert (
+        formatted(source) == f'problem p {{\n  objects {{\n    shade: part "half a ping-pong ball"\n{rest}\n  }}\n}}\n'
+    )
+
+
+def test_objects_are_in_columns() -> None:
+    source = 'problem p { objects { a: part "first" long_name: tool[2] "second" aka "x" b: part } }'
     assert formatted(source) == (
         "problem p {\n"
         "  objects {\n"
-        '    shade: part "half a ping-pong ball"\n'
-        f"      aka {aliases}\n"
-        '      { color = "white" }\n'
+        '    a:         part    "first"\n'
+        '    long_name: tool[2] "second" aka "x"\n'
+        "    b:         part\n"
         "  }\n"
         "}\n"
     )
@@ -531,7 +610,7 @@ def test_object_lines_count_wide_characters_twice(count: int, broken: bool) -> N
     """`    s: part "…" aka "a"` is 22 columns besides the description, which takes two per character."""
     head = f'    s: part "{"零" * count}"'
     text = formatted(f'problem p {{ objects {{ {head.strip()} aka "a" }} }}')
-    line = f'{head}\n      aka "a"' if broken else f'{head} aka "a"'
+    line = f'{head}\n{" " * 12}aka "a"' if broken else f'{head} aka "a"'
     assert text == f"problem p {{\n  objects {{\n{line}\n  }}\n}}\n"
 
 
@@ -543,34 +622,40 @@ def test_long_aliases_and_properties_break_again_on_their_own_lines() -> None:
         "problem p {\n"
         "  objects {\n"
         "    s: part\n"
-        f"      aka {hanging(aliases, 10)}\n"
-        f"      {{ {hanging(properties, 8)} }}\n"
+        f"            aka {hanging(aliases, 16)}\n"
+        f"            {{ {hanging(properties, 14)} }}\n"
         "  }\n"
         "}\n"
     )
 
 
-def test_long_problem_statements_break_aligned_under_the_first_item() -> None:
-    goal = [
-        "attached(wire, shade)",
-        "attached(wire, bulb)",
-        "attached(wire, cap)",
-        "attached(weight, cap)",
-        "attached(shade, cap)",
-        "reported",
-    ]
+def test_problem_states_are_filled_blocks_and_a_long_start_call_has_one_argument_a_line() -> None:
+    goal = ["attached(wire, shade)", "attached(wire, bulb)", "attached(wire, cap)", "attached(weight, cap)"]
+    goal += ["attached(shade, cap)", "reported"]
     args = ['object="a small desk lamp"', 'position="in front of the robot arm"', 'info="make it from the parts"']
     source = f"problem p {{ init {{ a }} goal {{ {', '.join(goal)} }} task Build({', '.join(args)}) }}"
     assert formatted(source) == (
-        f"problem p {{\n  init {{ a }}\n  goal {{ {hanging(goal, 9)} }}\n  task Build({hanging(args, 13)})\n}}\n"
+        "problem p {\n"
+        "  init {\n    a\n  }\n"
+        f"  goal {{\n    {', '.join(goal[:4])},\n    {', '.join(goal[4:])}\n  }}\n"
+        "  task Build(\n"
+        '    object = "a small desk lamp",\n'
+        '    position = "in front of the robot arm",\n'
+        '    info = "make it from the parts",\n'
+        "  )\n"
+        "}\n"
     )
 
 
-def test_long_examples_tests_and_skills_break_aligned_under_the_first_item() -> None:
+def test_examples_are_blocks_and_tests_and_skills_break_aligned_under_the_first_item() -> None:
     inputs = ['guide = "screw the four legs into the holes under the seat"', "n = 4", 'note = "felt pad last"']
-    outputs = ['PlanAssembly(guide="legs first")', 'PlanAssembly(guide="then the caps")', "AssembleParts(part=pad)"]
-    calls = ["LocateParts", "PickPart(part=bracket_1)", "PlacePart(part=bracket_1, onto=chassis)", "FinalCheck"]
-    args = ["part=bracket_1", "onto=chassis", "torque=0.5", 'label="front-left bracket"', "slow=true", "tries=3"]
+    outputs = [
+        'PlanAssembly(guide = "legs first")',
+        'PlanAssembly(guide = "then the caps")',
+        "AssembleParts(part = pad)",
+    ]
+    calls = ["LocateParts", "PickPart(part = bracket_1)", "PlacePart(part = bracket_1, onto = chassis)", "FinalCheck"]
+    args = ["part = bracket_1", "onto = chassis", "torque = 0.5", 'label = "front-left bracket"', "slow = true"]
     source = (
         f"example e for T {{ input {{ {', '.join(inputs)} }} output {{ {' '.join(outputs)} }} }}"
         f" test t {{ check plan contains {' '.join(calls)} assert plan equals {{ {' '.join(calls)} }}"
@@ -578,8 +663,8 @@ def test_long_examples_tests_and_skills_break_aligned_under_the_first_item() -> 
     )
     assert formatted(source) == (
         "example e for T {\n"
-        f"  input  {{ {hanging(inputs, 11)} }}\n"
-        f"  output {{ {hanging(outputs, 11, '')} }}\n"
+        f"  input {{\n{''.join(f'    {i},{chr(10)}' for i in inputs)}  }}\n"
+        f"  output {{\n{''.join(f'    {o}{chr(10)}' for o in outputs)}  }}\n"
         "}\n\n"
         "test t {\n"
         f"  check  plan contains {hanging(calls, 23, '')}\n"
@@ -590,6 +675,13 @@ def test_long_examples_tests_and_skills_break_aligned_under_the_first_item() -> 
         f"  skill arm.fasten({hanging(args, 19)})\n"
         "}\n"
     )
+
+
+def test_long_string_arguments_become_long_strings_inside_their_call() -> None:
+    guide = " ".join(["Screw the leg into the hole."] * 5)  # 144 columns
+    text = formatted(f'example e for T {{ output {{ Plan(guide = "{guide}") Do(a = 1, b = "{guide}") }} }}')
+    assert '    Plan(guide = """\n      Screw the leg' in text
+    assert '\n    """)\n    Do(\n      a = 1,\n      b = """\n        Screw' in text
 
 
 def test_long_alternations_break_before_each_bar() -> None:
@@ -620,10 +712,11 @@ def test_reference_knowledge_base_layout() -> None:
     assert diagnostics == [] and module is not None
     text = assert_round_trip(module)
     assert "\ntask LOAD(\n  object: text " in text
-    assert '  subtasks LocateParts      "' in text
+    assert '  subtasks LocateParts       "' in text
     assert "\n           ClassifyParts,\n" in text
     for line in text.splitlines():
-        assert columns(line) <= 100 or len(STRING.findall(line)) == 1, line
+        unbreakable_doc = line.startswith("/// ") and " " not in line[4:]  # Chinese text has no blanks to wrap at
+        assert columns(line) <= 100 or len(STRING.findall(line)) == 1 or unbreakable_doc, line
 
 
 IDENTIFIERS = st.from_regex(r"[A-Z][a-z]{0,14}", fullmatch=True)
@@ -653,3 +746,186 @@ def test_random_lists_stay_within_100_columns(entries: list[tuple[str, str | Non
     text = assert_round_trip(ir.Module(path="<string>", declarations=(task, action, robot, problem)))
     for line in text.splitlines():
         assert columns(line) <= 100 or '"' in line, line
+
+
+# ----------------------------------------------------------------------------- source text and comments
+
+
+def comment_texts(text: str) -> list[str]:
+    return [c.text for c in comments(text)]
+
+
+def assert_source_round_trip(source: str) -> str:
+    """Format `source`: same IR, same comments, and formatting again changes nothing."""
+    text = format_source(source)
+    assert strip_spans(parsed(text)) == strip_spans(parsed(source)), text
+    assert sorted(comment_texts(text)) == sorted(comment_texts(source)), text
+    assert format_source(text) == text
+    return text
+
+
+def test_format_source_refuses_syntax_errors_with_located_diagnostics() -> None:
+    with pytest.raises(FormatError) as raised:
+        format_source("type a\ntask {\n", "kb.tnet")
+    assert isinstance(raised.value, ValueError)
+    (diagnostic,) = raised.value.diagnostics
+    assert (diagnostic.code, diagnostic.span.file, diagnostic.span.line, diagnostic.span.column) == (
+        "TN101",
+        "kb.tnet",
+        2,
+        6,
+    )
+    assert "kb.tnet:2:6" in str(raised.value)
+
+
+def test_format_source_refuses_statements_the_parser_drops() -> None:
+    """A misplaced statement is left out of the IR: formatting would lose it."""
+    with pytest.raises(FormatError, match="TN105"):
+        format_source("robot r { tasks A }")
+
+
+def test_comments_before_after_and_inside_declarations() -> None:
+    source = """// file header
+
+// section
+type a   // the a type
+type b
+/// Doc of T.
+task T {   // opens T
+  // before the rule
+  rule "r"  // after the rule
+  // end of T
+}
+// end of file
+"""
+    assert assert_source_round_trip(source) == (
+        "// file header\n"
+        "\n"
+        "// section\n"
+        "type a  // the a type\n"
+        "type b\n"
+        "\n"
+        "/// Doc of T.\n"
+        "task T {  // opens T\n"
+        "  // before the rule\n"
+        '  rule "r"  // after the rule\n'
+        "  // end of T\n"
+        "}\n"
+        "// end of file\n"
+    )
+
+
+def test_a_comment_before_a_doc_comment_stays_above_it() -> None:
+    source = "type a\n\n// about T\n/// Doc of T.\ntask T {}\n"
+    assert assert_source_round_trip(source) == source
+    moved = "/// Doc of T.\n// between\ntask T {}\n"
+    assert assert_source_round_trip(moved) == "// between\n/// Doc of T.\ntask T {}\n"
+
+
+def test_blank_lines_collapse_to_one_and_stay_between_grouped_declarations() -> None:
+    source = "type a\n\n\n\ntype b\ntype c\n\n\n// note\n\n\ntype d\n"
+    assert assert_source_round_trip(source) == "type a\n\ntype b\ntype c\n\n// note\n\ntype d\n"
+
+
+def test_blank_lines_between_statements_stay_but_not_at_the_edges_of_a_body() -> None:
+    source = 'problem p {\n\n  describe "d"\n\n\n  init { a }\n\n}\n'
+    assert assert_source_round_trip(source) == 'problem p {\n  describe "d"\n\n  init {\n    a\n  }\n}\n'
+
+
+def test_comments_on_lines_that_are_joined_keep_their_order() -> None:
+    source = "action A {\n  requires a,  // first\n    b,  // second\n    c\n}\n"
+    assert assert_source_round_trip(source) == ("action A {\n  requires a, b, c  // first\n  // second\n}\n")
+
+
+def test_a_comment_never_goes_inside_a_long_string() -> None:
+    rule = " ".join(["word"] * 40)
+    source = f'task T {{\n  clarify x  // about x\n  "{rule}"\n}}\n'
+    text = assert_source_round_trip(source)
+    assert '  clarify x """  // about x\n' not in text
+    assert '  """  // about x\n' in text
+
+
+def test_a_comment_after_a_doc_string_that_becomes_a_doc_comment_stays_out_of_it() -> None:
+    source = 'action A { "the doc"  // about the doc\n  requires a }'
+    assert assert_source_round_trip(source) == "/// the doc\naction A {  // about the doc\n  requires a\n}\n"
+    # placed on its own: a comment that follows the doc's token never joins the `///` line
+    assert place('"the doc"  // about the doc\ntype t\n', "/// the doc\ntype t\n") == (
+        "// about the doc\n/// the doc\ntype t\n"
+    )
+
+
+def test_comment_like_text_in_strings_is_not_moved() -> None:
+    source = 'type a "http://example.org"  // real\n'
+    assert assert_source_round_trip(source) == source
+
+
+def test_examples_keep_their_comments_in_order() -> None:
+    for path in EXAMPLES:
+        source = path.read_text(encoding="utf-8")
+        text = assert_source_round_trip(source)
+        assert comment_texts(text) == comment_texts(source), path
+
+
+# FAILS UNTIL THE EXAMPLES ARE FORMATTED: run `tnetc fmt examples/` at integration, then delete this marker.
+@pytest.mark.xfail(reason="examples/*.tnet are not formatted yet: run `tnetc fmt examples/`", strict=False)
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
+def test_examples_are_formatted(path: Path) -> None:
+    source = path.read_text(encoding="utf-8")
+    assert format_source(source, str(path)) == source
+
+
+def safe_line_ends(text: str) -> set[int]:
+    """The lines of `text` after which a `//` comment is a comment of its own (not inside a string,
+    a doc comment or another comment), found by the comment scanner."""
+    probed = "\n".join(f"{line} //probe{index}" for index, line in enumerate(text.split("\n")))
+    return {int(c.text[len("//probe") :]) for c in comments(probed) if c.text.startswith("//probe")}
+
+
+@st.composite
+def commented(draw: st.DrawFn, base: str) -> str:
+    """`base` with comments put in between lines and at line ends where they stay comments."""
+    safe = safe_line_ends(base)
+    out: list[str] = []
+    for index, line in enumerate(base.split("\n")):
+        if (index == 0 or index - 1 in safe) and draw(st.integers(0, 3)) == 0:
+            out.append(f"{' ' * draw(st.integers(0, 6))}// own {index}")
+        if index in safe and draw(st.integers(0, 3)) == 0:
+            line += f"{' ' * draw(st.integers(1, 3))}// after {index}"
+        out.append(line)
+    return "\n".join(out)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.one_of(commented(EVERYTHING), commented(format_module(parsed(EVERYTHING)))))
+def test_sprinkled_comments_are_kept_once(source: str) -> None:
+    assert parse_text(source).diagnostics == []
+    assert_source_round_trip(source)
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.sampled_from(EXAMPLES).flatmap(lambda path: commented(path.read_text(encoding="utf-8"))))
+def test_sprinkled_comments_in_the_examples_are_kept_once(source: str) -> None:
+    assert_source_round_trip(source)
+
+
+@pytest.mark.parametrize(
+    ("source", "expected"),
+    [
+        ("", ""),
+        ("\n\n", ""),
+        ("// only a comment", "// only a comment\n"),
+        ("\n\n// a\n\n\n// b\n\n", "// a\n\n// b\n"),
+        ("type a\r\n// c\r\ntype b  // d\r\n", "type a\n// c\ntype b  // d\n"),
+        ("\ufefftype a\t// tab\n", "type a  // tab\n"),
+        ('task T {\n\t// tabbed\n\trule "x"\n}\n', 'task T {\n  // tabbed\n  rule "x"\n}\n'),
+    ],
+)
+def test_edge_cases_of_source_text(source: str, expected: str) -> None:
+    assert assert_source_round_trip(source) == expected
+
+
+def test_declarations_that_split_in_two_keep_their_comments() -> None:
+    source = '// kinds\ntype a, b : part "a fastener"  // both\n'
+    assert assert_source_round_trip(source) == (
+        '// kinds\ntype a : part "a fastener"  // both\ntype b : part "a fastener"\n'
+    )

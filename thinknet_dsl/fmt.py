@@ -1,0 +1,111 @@
+"""`tnetc fmt`: rewrite `.tnet` files in the canonical layout, or say which would change.
+
+Exit codes: 0 nothing to do (or all rewritten), 1 a file would change (`--check`, `--diff`) or
+has syntax errors, 2 a usage or I/O problem.
+"""
+
+from __future__ import annotations
+
+import difflib
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import click
+
+from thinknet_dsl import render
+from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE
+from thinknet_dsl.syntax.format import FormatError, format_source
+
+STDIN = "-"
+
+
+def tnet_files(paths: tuple[Path, ...]) -> Iterator[Path]:
+    """The files named, and the `.tnet` files under the folders named (hidden folders skipped), sorted."""
+    for path in paths:
+        if path.is_dir():
+            found = (p for p in path.rglob("*.tnet") if p.is_file())
+            yield from sorted(p for p in found if not any(part.startswith(".") for part in p.relative_to(path).parts))
+        else:
+            yield path
+
+
+def unified_diff(before: str, after: str, name: str) -> str:
+    """`git diff`-style differences from `before` to `after`, both named `name`."""
+    lines = difflib.unified_diff(before.splitlines(keepends=True), after.splitlines(keepends=True), name, name)
+    return "".join(line if line.endswith("\n") else line + "\n\\ No newline at end of file\n" for line in lines)
+
+
+def _report(error: FormatError, text: str, name: str) -> None:
+    source = text.splitlines()
+    click.echo(render.text(error.diagnostics, lambda path: source if path == name else None), err=True, nl=False)
+
+
+def _plural(count: int, what: str) -> str:
+    return f"{count} {what}{'s' if count != 1 else ''}"
+
+
+def _stdin(check: bool, show_diff: bool) -> None:
+    text = sys.stdin.read()
+    try:
+        formatted = format_source(text, "<stdin>")
+    except FormatError as error:
+        _report(error, text, "<stdin>")
+        sys.exit(EXIT_FINDINGS)
+    if show_diff:
+        click.echo(unified_diff(text, formatted, STDIN), nl=False)
+    elif not check:
+        click.echo(formatted, nl=False)
+    sys.exit(EXIT_FINDINGS if (check or show_diff) and formatted != text else EXIT_OK)
+
+
+@click.command(name="fmt")
+@click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--check", is_flag=True, help="Write nothing; list the files that would change, exit 1 if any.")
+@click.option("--diff", "show_diff", is_flag=True, help="Write nothing; print a unified diff, exit 1 if any.")
+def fmt(paths: tuple[Path, ...], check: bool, show_diff: bool) -> None:
+    """Format PATHS (files, and the .tnet files in folders) in the canonical layout, keeping comments.
+
+    Without --check or --diff, files that change are rewritten in place. `-` formats standard input
+    to standard output. A file with syntax errors is reported and left as it is.
+    """
+    if STDIN in map(str, paths):
+        if len(paths) > 1:
+            raise click.UsageError("`-` (standard input) cannot be combined with other paths")
+        _stdin(check, show_diff)
+    changed, unchanged, broken, unreadable = [], 0, 0, 0
+    for path in tnet_files(paths):
+        try:
+            text = path.read_text(encoding="utf-8")
+            formatted = format_source(text, str(path))
+        except FormatError as error:
+            _report(error, text, str(path))
+            broken += 1
+            continue
+        except (OSError, UnicodeDecodeError) as error:
+            click.echo(f"error: cannot read {path}: {getattr(error, 'strerror', None) or error}", err=True)
+            unreadable += 1
+            continue
+        if formatted == text:
+            unchanged += 1
+            continue
+        changed.append(path)
+        if show_diff:
+            click.echo(unified_diff(text, formatted, str(path)), nl=False)
+        elif check:
+            click.echo(f"would reformat {path}")
+        else:
+            try:
+                path.write_text(formatted, encoding="utf-8")
+            except OSError as error:
+                click.echo(f"error: cannot write {path}: {error.strerror or error}", err=True)
+                changed.pop()
+                unreadable += 1
+    verb = "would be reformatted" if check or show_diff else "reformatted"
+    parts = [f"{_plural(len(changed), 'file')} {verb}", f"{unchanged} unchanged"]
+    parts += [f"{broken} with syntax errors left unchanged"] if broken else []
+    parts += [f"{unreadable} unreadable"] if unreadable else []
+    click.echo(", ".join(parts), err=True)
+    if unreadable:
+        sys.exit(EXIT_USAGE)
+    sys.exit(EXIT_FINDINGS if broken or ((check or show_diff) and changed) else EXIT_OK)
