@@ -218,6 +218,15 @@ with OneshotPlanner(name="aries") as planner:
     assert [name for name in set(os.listdir(scratch)) - before if name.startswith("aries-")]
 
 
+def test_fast_downward_leaves_nothing_in_the_working_directory(
+    kbs: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Its intermediate `output.sas` would be overwritten by a concurrent run in the same folder."""
+    monkeypatch.chdir(tmp_path)
+    plan, _ = solve(kbs["assembly"], "desk_lamp")
+    assert plan["subtask_sequence"] and list(tmp_path.iterdir()) == [] and Path.cwd() == tmp_path
+
+
 def test_timeout_gives_a_clear_message() -> None:
     start = time.monotonic()
     code, _, err = invoke(str(ASSEMBLY), "--problem", "solar_car", "--hierarchical", "--timeout", "1")

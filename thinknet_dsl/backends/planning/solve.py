@@ -9,12 +9,16 @@ others are the LLM's.
 
 Traps handled here: the credits banner engines print (silenced); Aries's log file, which it
 writes into the system temporary directory on every call unless given a stream (it gets one in
-a private directory, removed afterwards); engines that cannot read the task hierarchy (refused
-for hierarchical problems instead of silently planning without it).
+a private directory, removed afterwards); Fast Downward's `output.sas`, which it writes into the
+working directory, where concurrent runs would overwrite each other's (it runs in the private
+directory); engines that ignore their time limit (ended after a grace period); engines that
+cannot read the task hierarchy (refused for hierarchical problems instead of silently planning
+without it).
 """
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import tempfile
 import threading
@@ -208,9 +212,9 @@ def solve(
         params.update(_depth_bounds(kb, planning.hierarchy, problem, name, depth))
     outcome: dict[str, Any] = {}
 
-    def run(log: IO[str]) -> None:
-        try:
-            with OneshotPlanner(name=name, params=params) as running:
+    def run(log: IO[str], scratch: str) -> None:
+        try:  # in `scratch`: Fast Downward writes its `output.sas` into the working directory
+            with contextlib.chdir(scratch), OneshotPlanner(name=name, params=params) as running:
                 outcome["result"] = running.solve(planning.problem, timeout=timeout, output_stream=log)
         except Exception as error:  # the boundary to a foreign engine: any failure is its failure
             outcome["crash"] = f"{type(error).__name__}: {' '.join(str(error).split())[:200]}"
@@ -218,7 +222,7 @@ def solve(
     with tempfile.TemporaryDirectory(prefix="tnetc-solve-") as scratch:
         log_path = Path(scratch) / "planner.log"
         with log_path.open("w", encoding="utf-8") as log:
-            worker = threading.Thread(target=run, args=(log,), daemon=True)
+            worker = threading.Thread(target=run, args=(log, scratch), daemon=True)
             worker.start()
             worker.join(timeout + GRACE_S)
             if worker.is_alive():  # the engine does not watch its clock (Aries while it encodes a deep level)
