@@ -8,6 +8,10 @@ from pathlib import Path
 
 import pytest
 
+# Before dm_control is first imported: no test renders in this process (the rendering test runs
+# `tnetc simulate` in a subprocess with MUJOCO_GL=egl).
+os.environ.setdefault("MUJOCO_GL", "disable")
+
 NODE_TOOLS = Path(__file__).parent / "node"
 
 

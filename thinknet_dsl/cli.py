@@ -151,6 +151,7 @@ ELSEWHERE: dict[str, str] = {
     # command name: "module:click command", one line per command defined outside this module
     "plan": "thinknet_dsl.runtime.command:plan",
     "eval": "thinknet_dsl.evaluation.command:evaluate_command",
+    "simulate": "thinknet_dsl.sim.command:simulate",
     "fmt": "thinknet_dsl.fmt:fmt",
     "lint": "thinknet_dsl.lint.command:lint_command",
     "rule": "thinknet_dsl.lint.command:rule_command",

@@ -1,0 +1,91 @@
+"""Pictures of a run, rendered headless (EGL unless `MUJOCO_GL` says otherwise): a GIF, PNG frames, one PNG.
+
+Shadows and multisampling are off in the model (`visual/quality`), for speed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from PIL import Image
+
+from thinknet_dsl.sim.world import GRIPPER_GROUP, TIMESTEP, World
+
+SIZE = (480, 360)  # width, height in pixels
+
+
+class RenderError(Exception):
+    """Rendering is not possible here (no OpenGL backend), or a camera is unknown."""
+
+
+def cameras(world: World) -> list[str]:
+    return [mujoco.mj_id2name(world.model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(world.model.ncam)]
+
+
+class Camera:
+    """Renders `world` from one of its cameras."""
+
+    def __init__(
+        self, world: World, camera: str = "overview", size: tuple[int, int] = SIZE, grippers: bool = True
+    ) -> None:
+        if camera not in cameras(world):
+            raise RenderError(f"no camera `{camera}`; the cameras: {', '.join(f'`{c}`' for c in cameras(world))}")
+        self.world, self.camera = world, camera
+        self.option = mujoco.MjvOption()
+        self.option.geomgroup[GRIPPER_GROUP] = grippers
+        try:
+            self.renderer = mujoco.Renderer(world.model, size[1], size[0])
+        except Exception as error:
+            raise RenderError(f"cannot render (MUJOCO_GL={_backend()}): {error}") from None
+
+    def frame(self) -> np.ndarray:
+        self.renderer.update_scene(self.world.data, camera=self.camera, scene_option=self.option)
+        return self.renderer.render().copy()
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def _backend() -> str:
+    import os
+
+    return os.environ.get("MUJOCO_GL", "")
+
+
+class Recorder:
+    """Collects a frame every 1/`fps` simulated seconds while the world steps."""
+
+    def __init__(self, camera: Camera, fps: int) -> None:
+        self.camera = camera
+        self.every = max(1, round(1 / (fps * TIMESTEP)))
+        self.fps = fps
+        self.frames: list[np.ndarray] = []
+        self._count = 0
+        camera.world.on_step.append(self._step)
+        self.frames.append(camera.frame())
+
+    def _step(self, world: World) -> None:
+        self._count += 1
+        if self._count % self.every == 0:
+            self.frames.append(self.camera.frame())
+
+
+def write_gif(frames: list[np.ndarray], path: Path, fps: int) -> None:
+    images = [Image.fromarray(f) for f in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0, optimize=True)
+
+
+def write_pngs(frames: list[np.ndarray], folder: Path) -> list[Path]:
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for index, frame in enumerate(frames, 1):
+        path = folder / f"frame_{index:05d}.png"
+        Image.fromarray(frame).save(path)
+        written.append(path)
+    return written
+
+
+def write_png(frame: np.ndarray, path: Path) -> None:
+    Image.fromarray(frame).save(path)
