@@ -149,10 +149,12 @@ class _Commands(click.Group):
 
 ELSEWHERE: dict[str, str] = {
     # command name: "module:click command", one line per command defined outside this module
+    "test": "thinknet_dsl.testing.command:test",
     "plan": "thinknet_dsl.runtime.command:plan",
     "eval": "thinknet_dsl.evaluation.command:evaluate_command",
     "simulate": "thinknet_dsl.sim.command:simulate",
     "fmt": "thinknet_dsl.fmt:fmt",
+    "lsp": "thinknet_dsl.lsp.command:lsp",
     "lint": "thinknet_dsl.lint.command:lint_command",
     "rule": "thinknet_dsl.lint.command:rule_command",
 }

@@ -15,10 +15,11 @@ from pathlib import Path
 
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
-from thinknet_dsl.syntax.parse import parse_text
+from thinknet_dsl.syntax.parse import ParseResult, parse_text
 
 #: Reads a file's bytes; tests and the language server pass their own (unsaved buffers).
 Reader = Callable[[Path], bytes]
+Parser = Callable[[str, str], ParseResult]
 
 
 @dataclass
@@ -67,8 +68,9 @@ def _read_disk(path: Path) -> bytes:
     return path.read_bytes()
 
 
-def load(root: Path, reader: Reader = _read_disk) -> Resolution:
-    """Parse `root` and every file it imports, then merge them."""
+def load(root: Path, reader: Reader = _read_disk, parse: Parser = parse_text) -> Resolution:
+    """Parse `root` and every file it imports (reading with `reader`, parsing with `parse`, e.g.
+    the language server's incremental parser), then merge them."""
     modules: list[ir.Module] = []
     diagnostics: list[Diagnostic] = []
     broken: set[str] = set()
@@ -112,7 +114,7 @@ def load(root: Path, reader: Reader = _read_disk) -> Resolution:
         if problem:
             diagnostics.append(problem)
             return
-        result = parse_text(text, shown)
+        result = parse(text, shown)
         diagnostics.extend(result.diagnostics)
         broken.update(result.broken_names)
         for declaration in result.module.declarations:

@@ -21,7 +21,7 @@ from thinknet_dsl import collector
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
 
-_KEYWORD_START = re.compile(
+DECLARATION_START = re.compile(
     r"^(?:///[^\n]*\n)*(?:domain|import|type|predicate|action|task|manager|planner|robot"
     r"|problem|example|test)\b",
     re.MULTILINE,
@@ -610,7 +610,7 @@ def parse_text(text: str, path: str = "<string>") -> ParseResult:
 
 def _recover(text: str, path: str, first: Diagnostic) -> ParseResult:
     """Parse each top-level declaration alone, so that every broken one is reported."""
-    starts = [m.start() for m in _KEYWORD_START.finditer(text)]
+    starts = [m.start() for m in DECLARATION_START.finditer(text)]
     if not starts or starts[0] != 0:
         starts.insert(0, 0)
     starts.append(len(text))

@@ -1,0 +1,1 @@
+"""`tnetc lsp`: a language server for `.tnet` files (needs the `lsp` extra: pygls)."""

@@ -1,0 +1,123 @@
+"""The knowledge bases behind open documents: diagnostics of a buffer, and its world of names.
+
+Open documents are read from their (unsaved) buffers, every other file from disk. Diagnostics
+come from the compiler's own `load` and `check`, so they equal `tnetc check`'s; both they and
+the world of names parse through one `IncrementalParser`, so a check or a request after an edit
+parses only the declarations that changed.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.lsp.incremental import IncrementalParser
+from thinknet_dsl.lsp.index import ModuleIndex, World, index_module
+from thinknet_dsl.model import ir
+from thinknet_dsl.model.resolve import decode, display_path, load
+
+#: Open documents' texts by absolute path.
+Buffers = Mapping[Path, str]
+
+_SKIPPED_FOLDERS = {"node_modules", "__pycache__", "venv"}
+MAX_WORKSPACE_FILES = 2000
+
+
+def absolute(path: str | Path) -> Path:
+    """An absolute, normalised path (diagnostics and spans give paths relative to the working directory)."""
+    return Path(os.path.abspath(path))
+
+
+@dataclass
+class Checked:
+    """The diagnostics of one root file and the files it read (by display path)."""
+
+    diagnostics: list[Diagnostic]
+    files: set[str]
+
+
+def check_buffer(root: Path, buffers: Buffers, parser: IncrementalParser) -> Checked:
+    """`tnetc check` of `root`, reading open documents from their buffers (and parsing with `parser`)."""
+    from thinknet_dsl import collector
+    from thinknet_dsl.check import check
+
+    def read(path: Path) -> bytes:
+        text = buffers.get(path)
+        return text.encode("utf-8") if text is not None else path.read_bytes()
+
+    with collector.paused():
+        resolution = load(root, read, parser.parse)
+        diagnostics = resolution.diagnostics
+        if display_path(root) in resolution.hashes:
+            diagnostics = diagnostics + check(resolution.kb, resolution.broken_names)
+    return Checked(sorted(diagnostics, key=Diagnostic.sort_key), set(resolution.hashes))
+
+
+@dataclass
+class _Parsed:
+    text: str
+    module: ir.Module
+    index: ModuleIndex
+
+
+@dataclass
+class Parses:
+    """Parses and indexes by absolute path, each valid while its file's text is unchanged."""
+
+    entries: dict[Path, _Parsed] = field(default_factory=dict)
+    parser: IncrementalParser = field(default_factory=IncrementalParser)
+
+    def text(self, path: Path, buffers: Buffers) -> str | None:
+        """The text of a file: its buffer, else its contents on disk (None if unreadable)."""
+        if path in buffers:
+            return buffers[path]
+        try:
+            text, _ = decode(path.read_bytes(), display_path(path))
+        except OSError:
+            return None
+        return text
+
+    def get(self, path: Path, buffers: Buffers) -> _Parsed | None:
+        text = self.text(path, buffers)
+        if text is None:
+            self.entries.pop(path, None)
+            return None
+        entry = self.entries.get(path)
+        if entry is None or entry.text != text:
+            module = self.parser.parse(text, display_path(path)).module
+            entry = self.entries[path] = _Parsed(text, module, index_module(module))
+        return entry
+
+    def world(self, root: Path, buffers: Buffers) -> World:
+        """The names of `root` and every file it imports, imports first."""
+        order: list[_Parsed] = []
+        seen: set[Path] = set()
+
+        def visit(path: Path) -> None:
+            seen.add(path)
+            entry = self.get(path, buffers)
+            if entry is None:
+                return
+            for decl in entry.module.declarations:
+                if isinstance(decl, ir.Import) and (target := absolute(path.parent / decl.path)) not in seen:
+                    visit(target)
+            order.append(entry)
+
+        visit(absolute(root))
+        return World([e.module for e in order], [e.index for e in order])
+
+
+def workspace_files(folders: list[Path]) -> list[Path]:
+    """The `.tnet` files under the workspace folders (hidden and tool folders skipped), at most
+    `MAX_WORKSPACE_FILES`."""
+    found: list[Path] = []
+    for folder in folders:
+        for current, subfolders, files in os.walk(folder):
+            subfolders[:] = sorted(d for d in subfolders if not d.startswith(".") and d not in _SKIPPED_FOLDERS)
+            found += [absolute(Path(current) / name) for name in sorted(files) if name.endswith(".tnet")]
+            if len(found) >= MAX_WORKSPACE_FILES:
+                return found[:MAX_WORKSPACE_FILES]
+    return found
