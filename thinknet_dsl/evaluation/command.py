@@ -16,9 +16,11 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "run"
 
 
-async def _trials(kb, spec: str, problems: list[str], samples: int, concurrency: int, limits, rounds: int, base_url):
-    """The trials of one knowledge base with one spec: one backend per problem, shared by its samples."""
+async def _trials(kb, spec: str, problems: list[str], samples: int, base_url: str | None, **options):
+    """The trials of one knowledge base with one spec: one backend per problem, shared by its samples;
+    `options` go to `evaluate`."""
     from thinknet_dsl.evaluation.run import evaluate
+    from thinknet_dsl.llm.noisy import Noisy
     from thinknet_dsl.runtime import create_llm
 
     made = {}
@@ -26,12 +28,11 @@ async def _trials(kb, spec: str, problems: list[str], samples: int, concurrency:
     def llm_for(problem: str, sample: int):
         if problem not in made:
             made[problem] = create_llm(spec, kb=kb, problem=problem, base_url=base_url)
-        return made[problem]
+        shared = made[problem]
+        return shared.for_sample(sample) if isinstance(shared, Noisy) else shared  # other faults per sample
 
     try:
-        return await evaluate(
-            kb, problems, llm_for, samples, concurrency=concurrency, limits=limits, repair_rounds=rounds
-        )
+        return await evaluate(kb, problems, llm_for, samples, **options)
     finally:
         for llm in made.values():
             await llm.aclose()
@@ -39,16 +40,47 @@ async def _trials(kb, spec: str, problems: list[str], samples: int, concurrency:
 
 @click.command(name="eval")
 @click.argument("files", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option("--llm", "specs", multiple=True, default=["offline"], show_default=True, help="Repeat to compare.")
+@click.option(
+    "--llm",
+    "specs",
+    multiple=True,
+    default=["offline"],
+    show_default=True,
+    help="A backend as for `tnetc plan` (`openai:MODEL`, `replay:RUN.json`, `offline`); repeat to compare.",
+)
 @click.option("--samples", type=click.IntRange(min=1), default=1, show_default=True, help="Runs per problem.")
 @click.option("--problem", "problems", multiple=True, help="Only these problems (repeatable; default: all).")
 @click.option("--concurrency", type=click.IntRange(min=1), default=4, show_default=True, help="Runs at once.")
-@click.option("--repair-plan", type=click.IntRange(min=0), default=0, show_default=True, metavar="ROUNDS")
+@click.option(
+    "--repair-plan",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    metavar="ROUNDS",
+    help="Plan-repair rounds per run, as for `tnetc plan`.",
+)
 @click.option("--max-calls", type=click.IntRange(min=1), default=1000, show_default=True, help="Per run.")
-@click.option("--max-depth", type=click.IntRange(min=1), default=16, show_default=True)
+@click.option("--max-depth", type=click.IntRange(min=1), default=16, show_default=True, help="Deepest tree level.")
 @click.option("--base-url", default=None, help="For `openai:` specs (default: $TNETC_LLM_BASE_URL or OpenAI).")
-@click.option("--json", "json_out", type=click.Path(dir_okay=False, path_type=Path), default=None)
-@click.option("--report", type=click.Path(file_okay=False, path_type=Path), default=None, help="Markdown + HTML.")
+@click.option(
+    "--json",
+    "json_out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write every rate and run's metrics here (shape in docs/evaluation.md).",
+)
+@click.option(
+    "--report",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Write report.md and, per run, an HTML page and the run file into this folder.",
+)
+@click.option(
+    "--simulate/--no-simulate",
+    default=True,
+    show_default=True,
+    help="Execute every plan the validator passed in MuJoCo (the `sim` extra) for the plan success rate.",
+)
 @with_cache_options
 def evaluate_command(
     files: tuple[Path, ...],
@@ -62,16 +94,22 @@ def evaluate_command(
     base_url: str | None,
     json_out: Path | None,
     report: Path | None,
+    simulate: bool,
     cache_dir: Path | None,
     no_cache: bool,
 ) -> None:
     """Plan every problem of FILES (or those named) N times with each LLM and measure the paper's
     format, parameter and plan success rates, with executability, goal recall, calls and tokens."""
     from thinknet_dsl.evaluation.report import Evaluation, as_json, markdown, run_page
+    from thinknet_dsl.evaluation.run import physics
     from thinknet_dsl.llm import LLMError
     from thinknet_dsl.runtime import Limits
 
+    simulator = physics() if simulate else None
+    if simulate and simulator is None:
+        click.echo("The `sim` extra is not installed: plans are not simulated, so no plan success rate.", err=True)
     limits = Limits(max_calls=max_calls, max_depth=max_depth)
+    options = {"concurrency": concurrency, "limits": limits, "repair_rounds": repair_plan, "simulate": simulator}
     evaluations = []
     for file in files:
         kb = _usable(file, cache_dir, no_cache, "Nothing was evaluated.").kb
@@ -81,7 +119,7 @@ def evaluate_command(
             _fail(f"{file}: no problem {', '.join(f'`{n}`' for n in unknown)} (it has: {', '.join(kb.problems)})")
         for spec in specs:
             try:
-                trials = asyncio.run(_trials(kb, spec, chosen, samples, concurrency, limits, repair_plan, base_url))
+                trials = asyncio.run(_trials(kb, spec, chosen, samples, base_url, **options))
             except LLMError as error:
                 _fail(f"--llm {spec}: {error}")
             except ImportError:

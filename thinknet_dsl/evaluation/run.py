@@ -26,6 +26,24 @@ from thinknet_dsl.verify.plan import Step
 Simulator = Callable[[ir.KnowledgeBase, str, Sequence[Step]], bool]
 """Whether a plan's steps reach every goal of the named problem in simulation."""
 
+
+def physics() -> Simulator | None:
+    """The MuJoCo simulator of `tnetc simulate`, if the `sim` extra is installed (else None)."""
+    try:
+        from thinknet_dsl.sim.execute import simulate
+        from thinknet_dsl.sim.scene import SceneError
+    except ImportError:
+        return None
+
+    def reaches_goals(kb: ir.KnowledgeBase, problem: str, steps: Sequence[Step]) -> bool:
+        try:
+            return simulate(kb, kb.problems[problem], steps).ok
+        except SceneError:  # a problem the simulator cannot build a scene of: no plan of it succeeds there
+            return False
+
+    return reaches_goals
+
+
 LLMFactory = Callable[[str, int], LLM]
 """The backend for a problem and a sample number (the caller closes what it made)."""
 

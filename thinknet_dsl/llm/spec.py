@@ -1,4 +1,5 @@
-"""`make_llm`: an LLM backend from its `--llm SPEC` (`openai:MODEL`, `replay:RUN.json`, `offline`)."""
+"""`make_llm`: an LLM backend from its `--llm SPEC` (`openai:MODEL`, `replay:RUN.json`; the runtime adds `offline`
+and `noisy:`)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ _BACKENDS: dict[str, tuple[Callable[..., LLM], str, str]] = {
     "openai": (OpenAIChat, "model", "openai:MODEL"),
     "replay": (Replay, "recorded run", "replay:RUN.json"),
 }
-_SCHEMES = (*_BACKENDS, "offline")
+_SCHEMES = (*_BACKENDS, "offline", "noisy")
 _FORMS = "openai:MODEL, replay:RUN.json or offline"
 
 
@@ -32,8 +33,8 @@ def make_llm(spec: str, **options: Any) -> LLM:
     """
     scheme, colon, rest = spec.strip().partition(":")
     scheme = scheme.lower()
-    if scheme == "offline":
-        raise LLMConfigError("`offline` is provided by the runtime, not by make_llm")
+    if scheme in ("offline", "noisy"):
+        raise LLMConfigError(f"`{scheme}` is provided by the runtime, not by make_llm")
     if scheme not in _BACKENDS:
         if not colon:
             raise LLMConfigError(f"`{spec}` is not an LLM spec: write {_FORMS} (e.g. openai:{spec.strip()})")

@@ -166,7 +166,7 @@ def plan(
     if llm_cache and folder is not None and spec.strip().lower().startswith("openai:"):
         llm = CachedLLM(llm, folder / "llm")
         planners = {word: CachedLLM(routed, folder / "llm") for word, routed in planners.items()}
-    if spec.strip().lower() == "offline":
+    if spec.strip().lower().removeprefix("noisy:").split("?")[0] == "offline":
         click.echo(
             "Using `offline`: a symbolic stand-in that answers from a planner's decomposition, not an LLM.", err=True
         )

@@ -19,6 +19,7 @@ from typing import Any
 from thinknet_dsl.backends.planning.solve import PlanningError, solve
 from thinknet_dsl.backends.prompt import PromptEmitter
 from thinknet_dsl.backends.schema import find_problem
+from thinknet_dsl.llm import noisy
 from thinknet_dsl.llm.base import LLM, LLMConfigError, LLMError, Reply, Request, Usage, excerpt
 from thinknet_dsl.llm.spec import make_llm
 from thinknet_dsl.model import ir
@@ -130,7 +131,14 @@ class Offline:
 
 
 def create_llm(spec: str, *, kb: ir.KnowledgeBase, problem: str, templates: Path | None = None, **options: Any) -> LLM:
-    """The backend `spec` names: `offline` for this problem, else whatever `make_llm(spec, **options)` makes."""
+    """The backend `spec` names: `offline` for this problem, `noisy:SPEC?...` wrapping the backend SPEC
+    names (`thinknet_dsl.llm.noisy`), else whatever `make_llm(spec, **options)` makes."""
+    if spec.strip().lower().startswith(f"{noisy.SCHEME}:"):
+        settings = noisy.parse_spec(spec)
+        inner = create_llm(settings.inner, kb=kb, problem=problem, templates=templates, **options)
+        found = find_problem(kb, problem)
+        assert found is not None
+        return noisy.Noisy(inner, kb, found, settings, spec.strip())
     if spec.strip().lower() == NAME:
         unknown = sorted(k for k, v in options.items() if v is not None)
         if unknown:
