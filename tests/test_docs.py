@@ -20,6 +20,14 @@ def test_diagnostics_page_is_generated_from_the_rules() -> None:
     assert page == markdown(), "regenerate: python -m thinknet_dsl.check.reference > docs/diagnostics.md"
 
 
+def test_cli_reference_is_generated_from_the_commands() -> None:
+    from thinknet_dsl.clidoc import reference
+
+    page = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    assert page == reference(), "regenerate it: python -m thinknet_dsl.clidoc > docs/cli.md"
+    assert page.count("\n## `tnetc ") >= 12  # every command, the lazily imported ones included
+
+
 @pytest.mark.parametrize("code", sorted(CODES))
 def test_every_code_is_explained(code: str) -> None:
     assert f"### {code} " in markdown(), "a code outside the families of the reference page"

@@ -866,8 +866,6 @@ def test_examples_keep_their_comments_in_order() -> None:
         assert comment_texts(text) == comment_texts(source), path
 
 
-# FAILS UNTIL THE EXAMPLES ARE FORMATTED: run `tnetc fmt examples/` at integration, then delete this marker.
-@pytest.mark.xfail(reason="examples/*.tnet are not formatted yet: run `tnetc fmt examples/`", strict=False)
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
 def test_examples_are_formatted(path: Path) -> None:
     source = path.read_text(encoding="utf-8")
