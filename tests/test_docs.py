@@ -42,3 +42,25 @@ def test_tnet_blocks_in_the_docs_parse(page: str) -> None:
     assert blocks, f"{page} has no tnet blocks"
     for block in blocks:
         assert parse_text(block, page).diagnostics == [], block
+
+
+def test_the_tutorials_knowledge_base_plans_and_simulates(tmp_path: Path) -> None:
+    """The tutorial's `tnet` blocks, put together, are its `shelf.tnet`: it checks clean, is
+    formatted, plans offline to a verified plan and simulates with every goal holding."""
+    from click.testing import CliRunner
+
+    from thinknet_dsl.cli import main
+
+    blocks = TNET_BLOCK.findall((ROOT / "docs" / "tutorial.md").read_text(encoding="utf-8"))
+    kb = tmp_path / "shelf.tnet"
+    kb.write_text("\n\n".join(block.rstrip() for block in blocks) + "\n", encoding="utf-8")
+    runner = CliRunner()
+
+    def run(*args: str) -> int:
+        return runner.invoke(main, [*args], catch_exceptions=False).exit_code
+
+    assert run("check", "--no-cache", str(kb)) == 0
+    assert run("fmt", "--check", str(kb)) == 0
+    plan = tmp_path / "run.json"
+    assert run("plan", "--no-cache", str(kb), "--problem", "two_brackets", "-o", str(plan)) == 0
+    assert run("simulate", "--no-cache", str(kb), "--problem", "two_brackets", str(plan)) == 0

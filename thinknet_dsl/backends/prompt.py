@@ -226,6 +226,7 @@ class PromptEmitter:
         self._chosen = self._template_choices()
         self._loaded: dict[str, jinja2.Template] = {}
         self._problem_context = self._problem_view()
+        self._task_contexts: dict[str, dict] = {}
 
     # ------------------------------------------------------------------ templates
 
@@ -334,25 +335,30 @@ class PromptEmitter:
             "output_json": _sequence(steps),
         }
 
+    def _task_context(self, task: str, data: dict) -> dict:
+        """The template variables that do not depend on the node's values, made once per task."""
+        if task not in self._task_contexts:
+            decl = find_task(self.kb, task)
+            low, high = patterns.length_bounds(decl.sequences)
+            self._task_contexts[task] = {
+                "domain": {"name": self.kb.domain.name, "description": self.kb.domain.description},
+                "task": task,
+                "introduction": decl.doc,
+                "output_example": self._output_example(data),
+                "steps": {"min": low, "max": high},
+                "rules": list(decl.rules),
+                "until": decl.until,
+                "recursive": task in data["possible_subtasks"],
+                "clarify": [{"param": c.param, "text": c.text} for c in decl.clarify],
+                "examples": [self._example_view(e) for e in self._examples.get(task, ())],
+                "problem": self._problem_context,
+            }
+        return self._task_contexts[task]
+
     def context(self, task: str, data: dict, input_json: str | None = None) -> dict:
         """The template variables (`TEMPLATE_VARIABLES`) for `task` with input JSON `data`
         (`input_json`: its text, when already laid out)."""
-        decl = find_task(self.kb, task)
-        low, high = patterns.length_bounds(decl.sequences)
-        return {
-            "domain": {"name": self.kb.domain.name, "description": self.kb.domain.description},
-            "task": task,
-            "introduction": decl.doc,
-            "input_json": input_json or pretty_json(data),
-            "output_example": self._output_example(data),
-            "steps": {"min": low, "max": high},
-            "rules": list(decl.rules),
-            "until": decl.until,
-            "recursive": task in data["possible_subtasks"],
-            "clarify": [{"param": c.param, "text": c.text} for c in decl.clarify],
-            "examples": [self._example_view(e) for e in self._examples.get(task, ())],
-            "problem": self._problem_context,
-        }
+        return {**self._task_context(task, data), "input_json": input_json or pretty_json(data)}
 
     def prompt(
         self, task: str, values: dict | None = None, data: dict | None = None, input_json: str | None = None

@@ -24,6 +24,7 @@ from thinknet_dsl.llm.base import LLM, LLMConfigError, LLMError, Reply, Request,
 from thinknet_dsl.llm.spec import make_llm
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.patterns import compile_patterns
+from thinknet_dsl.runtime.repair import FEEDBACK_START
 from thinknet_dsl.runtime.validate import pattern_bindings
 from thinknet_dsl.verify.decompose import explain_sequence
 from thinknet_dsl.verify.plan import Node, Step, show_call
@@ -116,6 +117,7 @@ class Offline:
 
     async def complete(self, request: Request) -> Reply:
         prompt = next((m.content for m in request.messages if m.role == "user"), "")
+        prompt = prompt.split(FEEDBACK_START, 1)[0]  # a node planned again is answered as before
         answers = self._answers.get(prompt)
         if not answers:
             node = f"node `{request.node}`" if request.node else "a prompt"

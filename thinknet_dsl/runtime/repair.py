@@ -33,6 +33,10 @@ FEEDBACK = (
 )
 
 
+FEEDBACK_START = "\n\n" + FEEDBACK.split("{", 1)[0].split(":", 1)[0]
+"""How the feedback a reopened node's prompt ends with begins."""
+
+
 def feedback_prompt(findings: Iterable[str]) -> str:
     """The text added to a reopened node's prompt."""
     return FEEDBACK.format(findings="\n".join(f"- {f}" for f in findings))
