@@ -89,3 +89,14 @@ def test_each_run_gets_a_well_formed_page_with_its_tree_and_steps(evaluated: tup
 def test_an_unknown_problem_is_a_usage_error() -> None:
     result = CliRunner().invoke(main, ["eval", str(ASSEMBLY), "--problem", "desk_lam", "--no-cache"])
     assert result.exit_code == 2 and "no problem `desk_lam`" in result.stderr
+
+
+def test_the_plot_draws_the_rates_of_each_model(tmp_path: Path) -> None:
+    from PIL import Image
+
+    args = ["eval", str(ASSEMBLY), "--problem", "desk_lamp", "--no-cache", "--no-simulate"]
+    args += ["--llm", "offline", "--llm", "noisy:offline?rate=0.5&seed=2", "--plot", str(tmp_path / "rates.png")]
+    result = CliRunner().invoke(main, args, catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    with Image.open(tmp_path / "rates.png") as image:
+        assert image.format == "PNG" and image.width > 500 and len(image.convert("RGB").getcolors(2**16)) > 8

@@ -76,6 +76,12 @@ async def _trials(kb, spec: str, problems: list[str], samples: int, base_url: st
     help="Write report.md and, per run, an HTML page and the run file into this folder.",
 )
 @click.option(
+    "--plot",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Draw the three rates per model as a PNG (needs the `eval` extra: matplotlib).",
+)
+@click.option(
     "--simulate/--no-simulate",
     default=True,
     show_default=True,
@@ -94,6 +100,7 @@ def evaluate_command(
     base_url: str | None,
     json_out: Path | None,
     report: Path | None,
+    plot: Path | None,
     simulate: bool,
     cache_dir: Path | None,
     no_cache: bool,
@@ -101,6 +108,7 @@ def evaluate_command(
     """Plan every problem of FILES (or those named) N times with each LLM and measure the paper's
     format, parameter and plan success rates, with executability, goal recall, calls and tokens."""
     from thinknet_dsl.evaluation.report import Evaluation, as_json, markdown, run_page
+    from thinknet_dsl.evaluation.report import plot as draw
     from thinknet_dsl.evaluation.run import physics
     from thinknet_dsl.llm import LLMError
     from thinknet_dsl.runtime import Limits
@@ -129,6 +137,11 @@ def evaluate_command(
     click.echo(table, nl=False)
     if json_out is not None:
         json_out.write_text(json.dumps(as_json(evaluations), indent=1) + "\n", encoding="utf-8")
+    if plot is not None:
+        try:
+            draw(evaluations, str(plot))
+        except ImportError:
+            _fail("--plot needs matplotlib: pip install 'thinknet-dsl[eval]'")
     if report is not None:
         report.mkdir(parents=True, exist_ok=True)
         (report / "report.md").write_text("# Evaluation\n\n" + table, encoding="utf-8")

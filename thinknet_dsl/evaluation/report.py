@@ -121,3 +121,40 @@ def run_page(trial: Trial, title: str, frame: str | None = None) -> str:
         f'<pre class="mermaid">{html.escape(mermaid(trial.run))}</pre>'
         f"<h2>Executable steps</h2><ol>{steps}</ol>{image}</body></html>\n"
     )
+
+
+PLOTTED = (
+    ("format_success_rate", "format"),
+    ("parameter_success_rate", "parameters"),
+    ("plan_success_rate", "plan"),
+)
+
+
+def plot(evaluations: Sequence[Evaluation], path: str) -> None:
+    """A bar chart of the paper's three rates (after repair), one group per model (a rate not
+    measured has no bar): the `eval` extra's matplotlib, drawn without a display."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot
+
+    labels = [e.llm for e in evaluations]
+    figure, axes = pyplot.subplots(figsize=(max(6.0, 1.6 * len(labels) + 2), 4))
+    width = 0.8 / len(PLOTTED)
+    for index, (key, name) in enumerate(PLOTTED):
+        spots, values = [], []
+        for spot, evaluation in enumerate(evaluations):
+            value = rates([t.metrics for t in evaluation.trials])[key]
+            value = value["after_repair"] if isinstance(value, dict) else value
+            if value is not None:  # not measured (a plan not simulated): no bar
+                spots.append(spot + (index - 1) * width)
+                values.append(100 * value)
+        axes.bar(spots, values, width, label=name)
+    axes.set_xticks(range(len(labels)), labels, rotation=15, ha="right", fontsize=8)
+    axes.set_ylabel("success rate (%)")
+    axes.set_ylim(0, 105)
+    axes.legend(loc="lower left")
+    axes.set_title("Success rates after repair, per model")
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    pyplot.close(figure)
