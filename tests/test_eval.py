@@ -100,3 +100,23 @@ def test_the_plot_draws_the_rates_of_each_model(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     with Image.open(tmp_path / "rates.png") as image:
         assert image.format == "PNG" and image.width > 500 and len(image.convert("RGB").getcolors(2**16)) > 8
+
+
+def test_with_rendering_each_page_shows_the_simulations_last_frame(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    from conftest import missing
+    from PIL import Image
+
+    command = [sys.executable, "-m", "thinknet_dsl.cli", "eval", str(ASSEMBLY), "--problem", "desk_lamp"]
+    command += ["--no-cache", "--report", str(tmp_path)]
+    result = subprocess.run(command, capture_output=True, text=True, env={**os.environ, "MUJOCO_GL": "egl"})
+    assert result.returncode == 0, result.stderr
+    folder = tmp_path / "assembly" / "offline"
+    if not (folder / "desk_lamp-0.png").is_file():
+        missing("no EGL rendering here")
+    with Image.open(folder / "desk_lamp-0.png") as image:
+        assert image.format == "PNG" and len(image.convert("RGB").getcolors(2**16)) > 20
+    assert '<img src="desk_lamp-0.png"' in (folder / "desk_lamp-0.html").read_text(encoding="utf-8")

@@ -16,6 +16,13 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "run"
 
 
+def _folder(report: Path, file: Path, spec: str) -> Path:
+    """Where the pages, run files and pictures of one knowledge base and spec go (made if missing)."""
+    folder = report / _slug(file.stem) / _slug(spec)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
 async def _trials(kb, spec: str, problems: list[str], samples: int, base_url: str | None, **options):
     """The trials of one knowledge base with one spec: one backend per problem, shared by its samples;
     `options` go to `evaluate`."""
@@ -73,7 +80,7 @@ async def _trials(kb, spec: str, problems: list[str], samples: int, base_url: st
     "--report",
     type=click.Path(file_okay=False, path_type=Path),
     default=None,
-    help="Write report.md and, per run, an HTML page and the run file into this folder.",
+    help="Write report.md and, per run, an HTML page, the run file and the simulation's last frame here.",
 )
 @click.option(
     "--plot",
@@ -126,8 +133,9 @@ def evaluate_command(
         if unknown:
             _fail(f"{file}: no problem {', '.join(f'`{n}`' for n in unknown)} (it has: {', '.join(kb.problems)})")
         for spec in specs:
+            pictures = _folder(report, file, spec) if report is not None and simulator is not None else None
             try:
-                trials = asyncio.run(_trials(kb, spec, chosen, samples, base_url, **options))
+                trials = asyncio.run(_trials(kb, spec, chosen, samples, base_url, pictures=pictures, **options))
             except LLMError as error:
                 _fail(f"--llm {spec}: {error}")
             except ImportError:
@@ -146,11 +154,11 @@ def evaluate_command(
         report.mkdir(parents=True, exist_ok=True)
         (report / "report.md").write_text("# Evaluation\n\n" + table, encoding="utf-8")
         for evaluation in evaluations:
-            folder = report / _slug(Path(evaluation.file).stem) / _slug(evaluation.llm)
-            folder.mkdir(parents=True, exist_ok=True)
+            folder = _folder(report, Path(evaluation.file), evaluation.llm)
             for trial in evaluation.trials:
                 name = f"{trial.metrics.problem}-{trial.metrics.sample}"
                 title = f"{trial.metrics.problem}, sample {trial.metrics.sample}, {evaluation.llm}"
-                (folder / f"{name}.html").write_text(run_page(trial, title), encoding="utf-8")
+                picture = f"{name}.png" if (folder / f"{name}.png").is_file() else None
+                (folder / f"{name}.html").write_text(run_page(trial, title, picture), encoding="utf-8")
                 trial.run.save(folder / f"{name}.run.json")
         click.echo(f"Report written to {report}/ (report.md, one HTML page and run file per run).", err=True)

@@ -9,9 +9,11 @@ the fault injector's seed); `offline` gives the same run every time.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 from thinknet_dsl.evaluation.metrics import RunMetrics, measure
 from thinknet_dsl.llm.base import LLM
@@ -23,23 +25,30 @@ from thinknet_dsl.verify.execute import execute
 from thinknet_dsl.verify.objects import Objects
 from thinknet_dsl.verify.plan import Step
 
-Simulator = Callable[[ir.KnowledgeBase, str, Sequence[Step]], bool]
-"""Whether a plan's steps reach every goal of the named problem in simulation."""
+Simulator = Callable[[ir.KnowledgeBase, str, Sequence[Step], Path | None], bool]
+"""Whether a plan's steps reach every goal of the named problem in simulation; with a path, a
+picture of the end of the run is written there (if this machine can render)."""
 
 
 def physics() -> Simulator | None:
     """The MuJoCo simulator of `tnetc simulate`, if the `sim` extra is installed (else None)."""
     try:
-        from thinknet_dsl.sim.execute import simulate
+        from thinknet_dsl.sim.execute import Runner, simulate
+        from thinknet_dsl.sim.render import RenderError, write_final_picture
         from thinknet_dsl.sim.scene import SceneError
     except ImportError:
         return None
 
-    def reaches_goals(kb: ir.KnowledgeBase, problem: str, steps: Sequence[Step]) -> bool:
+    def reaches_goals(kb: ir.KnowledgeBase, problem: str, steps: Sequence[Step], picture: Path | None) -> bool:
         try:
-            return simulate(kb, kb.problems[problem], steps).ok
+            runner = Runner(kb, kb.problems[problem])
         except SceneError:  # a problem the simulator cannot build a scene of: no plan of it succeeds there
             return False
+        ok = simulate(kb, kb.problems[problem], steps, runner).ok
+        if picture is not None:
+            with contextlib.suppress(RenderError):  # no rendering here: the report goes without the picture
+                write_final_picture(runner, picture)
+        return ok
 
     return reaches_goals
 
@@ -71,8 +80,10 @@ async def trial(
     limits: Limits,
     repair_rounds: int = 0,
     simulate: Simulator | None = None,
+    picture: Path | None = None,
 ) -> Trial:
-    """Plan `problem` once with `llm`, verify (repairing up to `repair_rounds` rounds), simulate, measure."""
+    """Plan `problem` once with `llm`, verify (repairing up to `repair_rounds` rounds), simulate
+    (with a picture of the end at `picture`), measure."""
     began = time.perf_counter()
     run = start_run(kb, problem, llm.name)
     report = await expand_and_repair(kb, run, llm, rounds=repair_rounds, source=f"{problem}#{sample}", limits=limits)
@@ -82,7 +93,7 @@ async def trial(
     executed = report.execution.executed if report is not None else 0
     simulated = None
     if simulate is not None and report is not None and report.valid:
-        simulated = await asyncio.to_thread(simulate, kb, problem, steps)
+        simulated = await asyncio.to_thread(simulate, kb, problem, steps, picture)
     metrics = measure(
         run,
         sample=sample,
@@ -107,15 +118,17 @@ async def evaluate(
     limits: Limits | None = None,
     repair_rounds: int = 0,
     simulate: Simulator | None = None,
+    pictures: Path | None = None,
 ) -> list[Trial]:
-    """Every problem `samples` times, at most `concurrency` runs at once, in (problem, sample) order."""
+    """Every problem `samples` times, at most `concurrency` runs at once, in (problem, sample) order;
+    with `pictures`, the end of each simulated run is drawn to `pictures/PROBLEM-SAMPLE.png`."""
     gate = asyncio.Semaphore(concurrency)
 
     async def one(problem: str, sample: int) -> Trial:
         async with gate:
             llm = llm_for(problem, sample)
-            return await trial(
-                kb, problem, sample, llm, limits=limits or Limits(), repair_rounds=repair_rounds, simulate=simulate
-            )
+            picture = pictures / f"{problem}-{sample}.png" if pictures is not None else None
+            options = {"repair_rounds": repair_rounds, "simulate": simulate, "picture": picture}
+            return await trial(kb, problem, sample, llm, limits=limits or Limits(), **options)
 
     return list(await asyncio.gather(*(one(p, s) for p in problems for s in range(samples))))

@@ -106,7 +106,7 @@ def simulate(
     try:
         from thinknet_dsl.sim.execute import Runner
         from thinknet_dsl.sim.execute import simulate as run_plan
-        from thinknet_dsl.sim.render import Camera, Recorder, RenderError, write_gif, write_png, write_pngs
+        from thinknet_dsl.sim.render import Camera, Recorder, RenderError, write_final_picture, write_gif, write_pngs
         from thinknet_dsl.sim.scene import SceneError
     except ImportError as error:
         _fail(f"the simulator is not installed ({error.name}): pip install 'thinknet-dsl[sim]'")
@@ -125,10 +125,7 @@ def simulate(
         elif recorder is not None and frames is not None:
             write_pngs(recorder.frames, frames)
         if picture is not None:
-            runner.world.on_step.clear()
-            products = runner.scene.products
-            view = Camera(runner.world, f"product:{products[0]}" if products else "overview", grippers=False)
-            write_png(view.frame(), picture)
+            write_final_picture(runner, picture)
         if json_out is not None:
             json_out.write_text(json.dumps(report.as_json(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
     except RenderError as error:

@@ -6,12 +6,16 @@ Shadows and multisampling are off in the model (`visual/quality`), for speed.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 from PIL import Image
 
 from thinknet_dsl.sim.world import GRIPPER_GROUP, TIMESTEP, World
+
+if TYPE_CHECKING:
+    from thinknet_dsl.sim.execute import Runner
 
 SIZE = (480, 360)  # width, height in pixels
 
@@ -89,3 +93,11 @@ def write_pngs(frames: list[np.ndarray], folder: Path) -> list[Path]:
 
 def write_png(frame: np.ndarray, path: Path) -> None:
     Image.fromarray(frame).save(path)
+
+
+def write_final_picture(runner: Runner, path: Path) -> None:
+    """A PNG of the end of a run: the first product's camera (the overview if none), no gripper."""
+    runner.world.on_step.clear()
+    products = runner.scene.products
+    view = Camera(runner.world, f"product:{products[0]}" if products else "overview", grippers=False)
+    write_png(view.frame(), path)
