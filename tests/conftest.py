@@ -36,3 +36,14 @@ def node_modules() -> Path:
     if not (modules.is_dir() and shutil.which("node")):
         missing("the Node tools are not installed: run `npm ci --prefix tests/node`")
     return modules
+
+
+def knowledge_base(factory: pytest.TempPathFactory, name: str, text: str):
+    """`text` compiled as `NAME.tnet` in a fresh temporary folder; it must have no errors."""
+    from thinknet_dsl.compiler import compile_file
+
+    path = factory.mktemp(name) / f"{name}.tnet"
+    path.write_text(text, encoding="utf-8")
+    compilation = compile_file(path)
+    assert compilation.ok, compilation.diagnostics
+    return compilation.kb

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
+from conftest import knowledge_base
 
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.llm import LLMConfigError, Reply, Request, make_llm, parse_reply
@@ -66,11 +67,7 @@ class Fixed:
 
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory: pytest.TempPathFactory) -> ir.KnowledgeBase:
-    path = tmp_path_factory.mktemp("stack") / "stack.tnet"
-    path.write_text(STACK, encoding="utf-8")
-    compilation = compile_file(path)
-    assert compilation.ok, compilation.diagnostics
-    return compilation.kb
+    return knowledge_base(tmp_path_factory, "stack", STACK)
 
 
 def ask(kb: ir.KnowledgeBase, settings: Settings, prompt: str = "expand", task: str = "Unstack") -> Reply:

@@ -6,8 +6,8 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+from conftest import knowledge_base
 
-from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.model import ir
 from thinknet_dsl.testing.junit import junit_xml
 from thinknet_dsl.testing.run import (
@@ -105,11 +105,7 @@ GOOD = (
 
 @pytest.fixture(scope="module")
 def pack(tmp_path_factory: pytest.TempPathFactory) -> ir.KnowledgeBase:
-    path = tmp_path_factory.mktemp("pack") / "pack.tnet"
-    path.write_text(PACK, encoding="utf-8")
-    compilation = compile_file(path)
-    assert compilation.ok, compilation.diagnostics
-    return compilation.kb
+    return knowledge_base(tmp_path_factory, "pack", PACK)
 
 
 def verdicts(kb: ir.KnowledgeBase, test: str, subject: Subject) -> list[ExpectationResult]:

@@ -79,6 +79,16 @@ class _Display:
             self.shown = 0.0
 
 
+repair_plan_option = click.option(
+    "--repair-plan",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    metavar="ROUNDS",
+    help="Rounds in which the verifier's findings go back to the subtrees responsible.",
+)
+
+
 @click.command(name="plan")
 @click.argument("file", type=click.Path(path_type=Path))
 @click.option("--problem", required=True, help="The problem of FILE to plan.")
@@ -97,14 +107,7 @@ class _Display:
 @click.option("--max-calls", type=click.IntRange(min=1), default=1000, show_default=True)
 @click.option("--max-tokens", type=click.IntRange(min=1), default=None, help="Tokens for the whole run.")
 @click.option("--retries", type=click.IntRange(min=0), default=2, show_default=True, help="Repairs per node.")
-@click.option(
-    "--repair-plan",
-    type=click.IntRange(min=0),
-    default=0,
-    show_default=True,
-    metavar="ROUNDS",
-    help="Rounds in which the verifier's findings go back to the subtrees responsible.",
-)
+@repair_plan_option
 @click.option(
     "--llm-cache/--no-llm-cache",
     default=True,
