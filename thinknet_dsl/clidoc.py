@@ -36,7 +36,9 @@ def command_page(name: str, command: click.Command, ctx: click.Context) -> str:
     usage = " ".join(command.collect_usage_pieces(sub))
     lines = [f"## `tnetc {name}`", "", "```", f"tnetc {name} {usage}", "```", ""]
     lines += [inspect.cleandoc(command.help or ""), ""]
-    options = [p for p in command.get_params(sub) if isinstance(p, click.Option) and not p.hidden and p.name != "help"]
+    options = [
+        p for p in command.get_params(sub) if isinstance(p, click.Option) and not p.hidden and "--help" not in p.opts
+    ]
     if options:
         lines += ["| option | meaning |", "| --- | --- |", *(_option(p, sub) for p in options), ""]
     return "\n".join(lines)
