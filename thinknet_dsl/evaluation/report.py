@@ -1,5 +1,6 @@
-"""Evaluation reports: JSON (a documented, versioned shape), a Markdown table like the paper's, and an
-HTML page per run with its task tree (nested lists, and Mermaid source for renderers that have it).
+"""Evaluation reports: JSON (a documented, versioned shape), a Markdown table like the paper's, an
+HTML page per run with its task tree (drawn by Mermaid where the browser can load it, and as nested
+lists), and a plot of the rates per model.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from thinknet_dsl.evaluation.run import Trial
 from thinknet_dsl.runtime.tree import Run, TaskNode
 
 SHAPE_VERSION = 1
+MERMAID = "https://cdn.jsdelivr.net/npm/mermaid@11/dist/mermaid.esm.min.mjs"
+"""Mermaid, which draws the tree in a browser that can load it; offline the nested lists remain."""
 
 
 @dataclass(frozen=True)
@@ -119,7 +122,9 @@ def run_page(trial: Trial, title: str, frame: str | None = None) -> str:
         f"<h1>{html.escape(title)}</h1><table>{rows}</table>"
         f"<h2>Task tree</h2><ul>{''.join(_tree_html(root) for root in trial.run.tree)}</ul>"
         f'<pre class="mermaid">{html.escape(mermaid(trial.run))}</pre>'
-        f"<h2>Executable steps</h2><ol>{steps}</ol>{image}</body></html>\n"
+        f"<h2>Executable steps</h2><ol>{steps}</ol>{image}"
+        f'<script type="module">import mermaid from "{MERMAID}"; mermaid.initialize({{startOnLoad: true}});</script>'
+        "</body></html>\n"
     )
 
 
