@@ -25,10 +25,12 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import multiprocessing
 import sys
 import tempfile
 import time
 from collections import Counter
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
@@ -78,6 +80,46 @@ class DispatchStub(OpenAIStub):
         return reply(text, delay=self.delay), body
 
 
+def _serve(pipe: Connection, replies: dict[str, list[str]], delay: float, nagle: bool) -> None:
+    """The server process: the stub, and a loop answering the bench's commands."""
+    with DispatchStub(replies, delay, nagle) as stub:
+        pipe.send(stub.base_url)
+        while (command := pipe.recv()) != "stop":
+            if command == "rewind":
+                stub.rewind()
+                pipe.send(None)
+            else:  # "stats"
+                pipe.send(([r.body for r in stub.requests], stub.max_in_flight))
+
+
+class ServerProcess:
+    """The stub in a process of its own, as a real server is: it shares no interpreter lock with
+    the client, whose time is what is measured."""
+
+    def __init__(self, replies: dict[str, list[str]], delay: float, nagle: bool) -> None:
+        context = multiprocessing.get_context("fork")
+        self._pipe, child = context.Pipe()
+        self._process = context.Process(target=_serve, args=(child, replies, delay, nagle), daemon=True)
+
+    def __enter__(self) -> ServerProcess:
+        self._process.start()
+        self.base_url: str = self._pipe.recv()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._pipe.send("stop")
+        self._process.join(10)
+
+    def rewind(self) -> None:
+        self._pipe.send("rewind")
+        self._pipe.recv()
+
+    def stats(self) -> tuple[list[Any], int]:
+        """The JSON bodies of every request so far, and the most requests held at once."""
+        self._pipe.send("stats")
+        return self._pipe.recv()
+
+
 def recorded_replies(run: Run) -> dict[str, list[str]]:
     replies: dict[str, list[str]] = {}
     for exchange in run.exchanges:
@@ -108,12 +150,12 @@ async def timed(kb: ir.KnowledgeBase, problem: str, llm: LLM) -> tuple[Run, floa
     return run, time.perf_counter() - started
 
 
-def prompt_sizes(requests: list[Any]) -> dict[str, Any]:
-    sizes = [sum(len(m["content"]) for m in r.body["messages"]) for r in requests]
+def prompt_sizes(bodies: list[Any]) -> dict[str, Any]:
+    sizes = [sum(len(m["content"]) for m in body["messages"]) for body in bodies]
     if not sizes:
         return {"calls": 0}
     mean = sum(sizes) / len(sizes)
-    bodies = [len(json.dumps(r.body, ensure_ascii=False)) for r in requests]
+    bodies = [len(json.dumps(body, ensure_ascii=False)) for body in bodies]
     return {
         "body_mean": round(sum(bodies) / len(bodies)),
         "calls": len(sizes),
@@ -141,7 +183,7 @@ async def bench(
         "nagle": nagle,
         "offline_s": round(offline_s, 3),
     }
-    with tempfile.TemporaryDirectory() as cache, DispatchStub(recorded_replies(offline), delay, nagle) as stub:
+    with tempfile.TemporaryDirectory() as cache, ServerProcess(recorded_replies(offline), delay, nagle) as stub:
 
         def chat() -> OpenAIChat:
             return OpenAIChat("bench", base_url=stub.base_url, api_key="bench-key", concurrency=cap, retries=0)
@@ -154,22 +196,23 @@ async def bench(
             ("cache warm", lambda: CachedLLM(chat(), cache)),
         ):
             stub.rewind()
-            before = len(stub.requests)
+            before = len(stub.stats()[0])
             run, wall = await timed(kb, problem, llm())
+            bodies = stub.stats()[0][before:]
             tree = shape(run)
             ideal = tree["levels"] * delay
             runs[name] = {
                 **tree,
                 "exchanges": len(run.exchanges),
                 "failures": len(run.failures),
-                "calls": len(stub.requests) - before,
+                "calls": len(bodies),
                 "wall_s": round(wall, 3),
                 "ideal_s": round(ideal, 3),
                 "ratio": round(wall / ideal, 3) if ideal else None,
                 "same_leaves_as_offline": run.leaves() == offline.leaves(),
-                "prompts": prompt_sizes(stub.requests[before:]),
+                "prompts": prompt_sizes(bodies),
             }
-        results["max_in_flight"] = stub.max_in_flight
+        results["max_in_flight"] = stub.stats()[1]
     results["offline"] = reference
     results["runs"] = runs
     return results
