@@ -59,10 +59,10 @@ def test_exit_codes_tell_passed_failed_review_and_no_tests(run, suite: Path) -> 
     review = run(str(suite), "-k", "needs_review")
     assert review.exit_code == 3
     where = f"{suite.name}:{line_of(suite, 'check  steps < 4')}:"
-    assert f"{where}16: REVIEW check steps < 4: the plan has 4 steps, the test allows fewer than 4" in review.stdout
+    assert f"{where}3: REVIEW check steps < 4: the plan has 4 steps, the test allows fewer than 4" in review.stdout
     failed = run(str(suite))
     assert failed.exit_code == 1
-    assert f":{line_of(suite, 'assert steps >= 10')}:16: FAIL assert steps >= 10: the plan has 4 steps" in failed.stdout
+    assert f":{line_of(suite, 'assert steps >= 10')}:3: FAIL assert steps >= 10: the plan has 4 steps" in failed.stdout
     assert "3 test(s): 1 passed, 1 failed, 1 need review" in failed.stderr
     none = run(str(suite), "-k", "nothing*")
     assert none.exit_code == 4 and "none of the 3 test(s) matches -k `nothing*`" in none.stderr

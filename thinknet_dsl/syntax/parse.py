@@ -373,12 +373,13 @@ class _Builder(Transformer):
         return tuple(t.value for t in texts)
 
     # --------------------------------------------------------------- expectations
-    def assert_stmt(self, expectation: ir.Expectation) -> _Statement:
-        return _Statement("expect", expectation, (expectation,))
+    def assert_stmt(self, keyword: Token, expectation: ir.Expectation) -> _Statement:
+        node = expectation.model_copy(update={"span": self._span(keyword, expectation)})
+        return _Statement("expect", node, (keyword, node))
 
-    def check_stmt(self, expectation: ir.Expectation) -> _Statement:
-        node = expectation.model_copy(update={"severity": "check"})
-        return _Statement("expect", node, (node,))
+    def check_stmt(self, keyword: Token, expectation: ir.Expectation) -> _Statement:
+        node = expectation.model_copy(update={"severity": "check", "span": self._span(keyword, expectation)})
+        return _Statement("expect", node, (keyword, node))
 
     def _expect(self, what: str, *items: object, **fields: object) -> ir.Expectation:
         return ir.Expectation(severity="assert", what=what, span=self._span(*items), **fields)
