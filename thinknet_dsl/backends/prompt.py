@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import traceback
 from collections.abc import Callable
-from functools import cached_property
+from functools import cached_property, lru_cache
 from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -95,8 +95,12 @@ def template_variables() -> frozenset[str]:
     return TEMPLATE_VARIABLES
 
 
+@lru_cache(maxsize=8)
 def environment(templates: Path | None = None) -> SandboxedEnvironment:
-    """A sandboxed, strict environment: the user's `templates` directory first, then the package's."""
+    """A sandboxed, strict environment: the user's `templates` directory first, then the package's.
+
+    One per folder, shared, so that a template is compiled once per process (about 20 ms), not
+    once per emitter; jinja reloads a template whose file changed."""
     loaders: list[jinja2.BaseLoader] = [PackageTemplates()]
     if templates is not None:
         loaders.insert(0, jinja2.FileSystemLoader(str(templates)))
