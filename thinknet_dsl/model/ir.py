@@ -391,9 +391,6 @@ class KnowledgeBase(Node):
     def manager_tasks(self) -> tuple[str, ...]:
         return tuple(ref.name for manager in self.managers for ref in manager.tasks)
 
-    def examples_for(self, task: str) -> tuple[Example, ...]:
-        return tuple(e for e in self.examples if e.task.name == task)
-
     def is_subtype(self, sub: str, sup: str) -> bool:
         """Whether object type `sub` is `sup` or inherits from it."""
         seen: set[str] = set()
