@@ -268,6 +268,37 @@ def test_select_ignore_and_per_file_ignores(run, tmp_path: Path, config: str, ex
     assert sorted(codes(run("lint", "sub", "--format", "concise"))) == sorted(expected)
 
 
+@pytest.mark.parametrize(
+    "config, options, expected",
+    [
+        ("", ["--select", "TN6"], ["TN603", "TN604"]),
+        ("", ["--select", "TN603,TN304"], ["TN603", "TN304"]),
+        ('select = ["TN3"]', ["--select", "TN6"], ["TN603", "TN604"]),  # replaces the file's
+        ('ignore = ["TN603"]', ["--ignore", "TN304"], ["TN604"]),  # adds to the file's
+        ("", ["--ignore", "TN603", "--ignore", "TN604"], ["TN304"]),
+    ],
+)
+def test_select_and_ignore_on_the_command_line(
+    run, tmp_path: Path, config: str, options: list[str], expected: list[str]
+) -> None:
+    write(tmp_path / "tnet.toml", config + "\n")
+    write(tmp_path / "sub" / "kb.tnet", UNTIDY.replace('"base.tnet"', '"../base.tnet"'))
+    assert sorted(codes(run("lint", "sub", "--format", "concise", *options))) == sorted(expected)
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        (["--select", "TN9x"], "--select `TN9x` is no code or prefix of codes"),
+        (["--ignore", "TN201"], "--ignore `TN201` is an error, and errors cannot be ignored"),
+    ],
+)
+def test_a_bad_code_on_the_command_line_is_a_usage_error(run, tmp_path: Path, options: list[str], message: str) -> None:
+    write(tmp_path / "kb.tnet", UNTIDY)
+    result = run("lint", "kb.tnet", *options)
+    assert result.exit_code == 2 and message in result.stderr
+
+
 def test_selection_never_hides_an_error(run, tmp_path: Path) -> None:
     write(tmp_path / "tnet.toml", 'select = ["TN6"]\nignore = ["TN2"]\n')
     write(

@@ -14,7 +14,7 @@ import click
 from thinknet_dsl import render
 from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, _compile, _emit_text, _fail, stdout_or_file, with_cache_options
 from thinknet_dsl.diagnostics import CODES, did_you_mean
-from thinknet_dsl.lint.config import LEVELS, Config, ConfigError, find_config, load_config
+from thinknet_dsl.lint.config import LEVELS, Config, ConfigError, code_problem, find_config, load_config
 from thinknet_dsl.lint.discover import DiscoveryError, discover
 from thinknet_dsl.lint.engine import Report, lint
 
@@ -46,10 +46,32 @@ def _rendered(report: Report, fmt: str) -> str:
     return json.dumps(log, indent=2, ensure_ascii=False) + "\n"
 
 
-def _config(paths: tuple[Path, ...], config_file: Path | None, fail_on: str | None) -> Config:
+def _codes(option: str, values: tuple[str, ...], *, ignoring: bool) -> tuple[str, ...]:
+    """The codes of a repeatable, comma-separated `--select`/`--ignore`; a bad one is a usage error."""
+    codes = tuple(code.strip() for value in values for code in value.split(",") if code.strip())
+    for code in codes:
+        if (problem := code_problem(code, ignoring=ignoring)) is not None:
+            _fail(f"{option} `{code}` {problem}")
+    return codes
+
+
+def _config(
+    paths: tuple[Path, ...],
+    config_file: Path | None,
+    fail_on: str | None,
+    select: tuple[str, ...],
+    ignore: tuple[str, ...],
+) -> Config:
+    """The configuration file's settings, with the command line's over them: `--select` replaces the
+    file's `select`, `--ignore` adds to its `ignore`."""
     found = config_file or find_config(paths)
     config = load_config(found) if found else Config()
-    return replace(config, fail_on=fail_on) if fail_on else config
+    return replace(
+        config,
+        fail_on=fail_on or config.fail_on,
+        select=select or config.select,
+        ignore=(*config.ignore, *ignore),
+    )
 
 
 @click.command(name="lint")
@@ -60,6 +82,18 @@ def _config(paths: tuple[Path, ...], config_file: Path | None, fail_on: str | No
     type=click.Choice(LEVELS),
     default=None,
     help="The least severity that makes the exit code 1 (default: the configuration's `fail-on`, else error).",
+)
+@click.option(
+    "--select",
+    multiple=True,
+    metavar="CODES",
+    help="Report only these codes or prefixes (comma-separated, repeatable; replaces the configuration's).",
+)
+@click.option(
+    "--ignore",
+    multiple=True,
+    metavar="CODES",
+    help="Do not report these warning or info codes or prefixes (added to the configuration's).",
 )
 @click.option(
     "--config",
@@ -74,6 +108,8 @@ def lint_command(
     paths: tuple[Path, ...],
     fmt: str,
     fail_on: str | None,
+    select: tuple[str, ...],
+    ignore: tuple[str, ...],
     config_file: Path | None,
     out: Path | None,
     cache_dir: Path | None,
@@ -82,7 +118,13 @@ def lint_command(
     """Lint PATHS (.tnet files, and folders searched for them): every check rule and the style rules."""
     try:
         files = discover(paths)
-        config = _config(paths, config_file, fail_on)
+        config = _config(
+            paths,
+            config_file,
+            fail_on,
+            _codes("--select", select, ignoring=False),
+            _codes("--ignore", ignore, ignoring=True),
+        )
     except (DiscoveryError, ConfigError) as error:
         _fail(str(error))
     report = lint(files, config, lambda path: _compile(path, cache_dir, no_cache))

@@ -110,6 +110,16 @@ def _key_lines(text: str) -> dict[tuple[str, ...], int]:
     return lines
 
 
+def code_problem(code: str, *, ignoring: bool) -> str | None:
+    """What is wrong with `code` as a code or prefix to select (or, `ignoring`, to ignore), or None."""
+    if not _PREFIX.fullmatch(code) or not any(c.startswith(code) for c in CODES):
+        hint = did_you_mean(code, CODES)
+        return "is no code or prefix of codes" + (f"; {hint}" if hint else "")
+    if ignoring and code in CODES and CODES[code].severity is Severity.ERROR:
+        return "is an error, and errors cannot be ignored"
+    return None
+
+
 class _Reader:
     """Validates the table of one configuration file, failing at the line of a bad key."""
 
@@ -127,13 +137,8 @@ class _Reader:
         if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
             raise self.fail(keys, f'`{shown}` must be a list of codes, e.g. ["TN306", "TN6"]')
         for code in value:
-            if not _PREFIX.fullmatch(code) or not any(c.startswith(code) for c in CODES):
-                hint = did_you_mean(code, CODES)
-                raise self.fail(
-                    keys, f"`{code}` in `{shown}` is no code or prefix of codes" + (f"; {hint}" if hint else "")
-                )
-            if ignoring and code in CODES and CODES[code].severity is Severity.ERROR:
-                raise self.fail(keys, f"`{code}` in `{shown}` is an error, and errors cannot be ignored")
+            if (problem := code_problem(code, ignoring=ignoring)) is not None:
+                raise self.fail(keys, f"`{code}` in `{shown}` {problem}")
         return tuple(value)
 
     def config(self, table: dict) -> Config:
