@@ -21,7 +21,7 @@ from thinknet_dsl.model import ir
 from thinknet_dsl.runtime.expand import Limits, start_run
 from thinknet_dsl.runtime.repair import expand_and_repair
 from thinknet_dsl.runtime.tree import Run
-from thinknet_dsl.verify.execute import execute
+from thinknet_dsl.verify.execute import Execution, execute
 from thinknet_dsl.verify.objects import Objects
 from thinknet_dsl.verify.plan import Step
 
@@ -65,10 +65,12 @@ class Trial:
     run: Run
 
 
-def _reached(kb: ir.KnowledgeBase, problem: ir.Problem, steps: Sequence[Step], executed: int) -> int:
-    """How many goal atoms hold after the first `executed` steps."""
-    prefix = execute(kb, problem, steps[:executed], Objects(kb, problem))
-    return len(problem.goal) - len(prefix.unmet)
+def _reached(kb: ir.KnowledgeBase, problem: ir.Problem, steps: Sequence[Step], execution: Execution) -> int:
+    """How many goal atoms hold after the executable prefix: the execution's own count, unless it
+    stopped early (then it judged no goal, and the prefix is run again)."""
+    if execution.stopped is not None:
+        execution = execute(kb, problem, steps[: execution.executed], Objects(kb, problem))
+    return len(problem.goal) - len(execution.unmet)
 
 
 async def trial(
@@ -98,7 +100,7 @@ async def trial(
         run,
         sample=sample,
         goals=len(declared.goal),
-        goals_reached=_reached(kb, declared, steps, executed) if report is not None else 0,
+        goals_reached=_reached(kb, declared, steps, report.execution) if report is not None else 0,
         plan_steps=len(steps),
         executable_steps=executed,
         symbolic_ok=report is not None and report.valid,

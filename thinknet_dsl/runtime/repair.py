@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime.tree import Repair, Run, TaskNode
+from thinknet_dsl.verify.execute import makers
 
 if TYPE_CHECKING:
     from thinknet_dsl.llm.base import LLM
@@ -46,11 +47,12 @@ def _parent(path: str) -> str | None:
     return path.rsplit("/", 1)[0] if "/" in path else None
 
 
-def _predicate(finding: Finding) -> str | None:
+def _goal(finding: Finding) -> tuple[str, bool] | None:
+    """The predicate of an unmet goal's finding and whether the goal is negated; None for others."""
     goal = finding.facts.get("goal")
     if not isinstance(goal, str):
         return None
-    return goal.removeprefix("not ").split("(", 1)[0]
+    return goal.removeprefix("not ").split("(", 1)[0], goal.startswith("not ")
 
 
 class _Charges:
@@ -76,18 +78,15 @@ class _Charges:
         node = self.nodes.get(path)
         return path if node is not None and node.status != "leaf" else _parent(path)
 
-    def makers(self, predicate: str) -> set[str]:
-        return {a.name for a in self.kb.actions.values() if any(e.predicate == predicate for e in a.effect)}
-
-    def goal_owners(self, predicate: str | None) -> list[str]:
-        """The topmost subtrees below the roots holding an action that adds `predicate` (else the roots)."""
-        makers = self.makers(predicate) if predicate else set()
+    def goal_owners(self, goal: tuple[str, bool] | None) -> list[str]:
+        """The topmost subtrees below the roots holding an action that makes `goal` true (else the roots)."""
+        actions = set(makers(self.kb, *goal)) if goal else set()
         roots = [path for _, path, depth in self.run.walk() if depth == 0]
         owners = [
             child_path
             for root in roots
             for child_path in self._children(root)
-            if self.nodes[child_path].status != "leaf" and self._holds(child_path, makers)
+            if self.nodes[child_path].status != "leaf" and self._holds(child_path, actions)
         ]
         return owners or roots
 
@@ -98,13 +97,13 @@ class _Charges:
         return any(p.startswith(path + "/") and self.nodes[p].task in actions for p in self.nodes)
 
     def add(self, finding: Finding) -> None:
-        message = finding.diagnostic.message + (f" ({finding.diagnostic.help})" if finding.diagnostic.help else "")
+        message = finding.quoted
         if finding.step is not None and finding.step <= len(self.leaves):
             self.charge(_parent(self.leaves[finding.step - 1]), message)
         elif finding.node is not None:
             self.charge(self.task_node(finding.node), message)
         else:
-            for owner in self.goal_owners(_predicate(finding)):
+            for owner in self.goal_owners(_goal(finding)):
                 self.charge(owner, message)
 
     def topmost(self) -> dict[str, list[str]]:
@@ -143,7 +142,7 @@ def verify_run(kb: ir.KnowledgeBase, run: Run, source: str) -> Report:
     from thinknet_dsl.verify.plan import parse_plan
     from thinknet_dsl.verify.report import verify
 
-    plan, _ = parse_plan(run.model_dump_json(), source)
+    plan, _ = parse_plan(run.model_dump_json(include={"tree"}), source)  # all a plan reader takes of a run
     assert plan is not None, "a run file always has the shape of one"
     return verify(kb, kb.problems[run.problem], plan)
 

@@ -157,8 +157,7 @@ class ReplyValidator:
         for finding in bound.findings:
             if finding.diagnostic.span is not None and finding.diagnostic.span in reported:
                 continue
-            text = finding.diagnostic.message + (f" ({finding.diagnostic.help})" if finding.diagnostic.help else "")
-            (result.findings if finding.is_error else result.notes).append(text)
+            (result.findings if finding.is_error else result.notes).append(finding.quoted)
         return {**present, **bound.values}
 
     def _conflicts(self, task: str, values: Mapping[str, Any], child: Child, word: ir.Word) -> list[str]:

@@ -128,7 +128,7 @@ class _State:
         return [show_atom(atom) for atom in self.since if atom[0] == predicate]
 
 
-def _makers(kb: ir.KnowledgeBase, predicate: str, negated: bool) -> list[str]:
+def makers(kb: ir.KnowledgeBase, predicate: str, negated: bool) -> list[str]:
     """The actions whose effects make `predicate` true (or, for `negated`, false)."""
     return [
         a.name for a in kb.actions.values() if any(e.predicate == predicate and e.negated == negated for e in a.effect)
@@ -141,9 +141,9 @@ def _why(
     """A help line on why `atom` (or, when `negated`, its negation) does not hold, and the true atoms like it."""
     predicate = atom[0]
     true = state.like(predicate)
-    makers = _makers(kb, predicate, negated)
-    verb = ("remove" if negated else "add") + ("s" if len(makers) == 1 else "")
-    fix = f"; {', '.join(f'`{m}`' for m in makers)} {verb} `{predicate}` atoms" if makers else ""
+    actions = makers(kb, predicate, negated)
+    verb = ("remove" if negated else "add") + ("s" if len(actions) == 1 else "")
+    fix = f"; {', '.join(f'`{m}`' for m in actions)} {verb} `{predicate}` atoms" if actions else ""
     if negated:
         step = state.since[atom]
         origin = "the initial state" if step == 0 else f"step {step} `{steps[step - 1]}`"
