@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from conftest import knowledge_base
 
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.model import ir
@@ -29,9 +30,7 @@ problem bench {
 
 @pytest.fixture(scope="module")
 def objects(tmp_path_factory: pytest.TempPathFactory) -> Objects:
-    path = tmp_path_factory.mktemp("kit") / "kit.tnet"
-    path.write_text(KIT, encoding="utf-8")
-    kb: ir.KnowledgeBase = compile_file(path).kb
+    kb: ir.KnowledgeBase = knowledge_base(tmp_path_factory, "kit", KIT)
     return Objects(kb, kb.problems["bench"])
 
 

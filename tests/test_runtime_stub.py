@@ -8,9 +8,9 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import knowledge_base
 from openai_stub import OpenAIStub, fault, reply
 
-from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.llm import OpenAIChat
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime import Limits, Run, RunFileError, create_llm, expand, start_run
@@ -59,11 +59,7 @@ MOUNT_CHILDREN = seq(("Pick", {"p": "shade"}), ("Place", {"p": "shade", "onto": 
 
 @pytest.fixture(scope="module")
 def shop(tmp_path_factory: pytest.TempPathFactory) -> ir.KnowledgeBase:
-    path = tmp_path_factory.mktemp("shop") / "shop.tnet"
-    path.write_text(SHOP, encoding="utf-8")
-    compilation = compile_file(path)
-    assert compilation.ok
-    return compilation.kb
+    return knowledge_base(tmp_path_factory, "shop", SHOP)
 
 
 def run_with(kb: ir.KnowledgeBase, stub: OpenAIStub, limits: Limits | None = None, run: Run | None = None) -> Run:

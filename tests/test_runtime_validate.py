@@ -5,21 +5,17 @@ from __future__ import annotations
 import asyncio
 
 import pytest
+from conftest import knowledge_base
 from openai_stub import OpenAIStub, reply
 from test_runtime_stub import MOUNT_CHILDREN, SHOP, seq
 
-from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime import Limits, ReplyValidator, Run, create_llm, expand, start_run
 
 
 @pytest.fixture(scope="module")
 def shop(tmp_path_factory: pytest.TempPathFactory) -> ir.KnowledgeBase:
-    path = tmp_path_factory.mktemp("shop") / "shop.tnet"
-    path.write_text(SHOP, encoding="utf-8")
-    compilation = compile_file(path)
-    assert compilation.ok
-    return compilation.kb
+    return knowledge_base(tmp_path_factory, "shop", SHOP)
 
 
 @pytest.fixture(scope="module")
