@@ -174,8 +174,9 @@ def _depth_bounds(kb: ir.KnowledgeBase, hierarchy: Hierarchy, problem: str, name
     """The engine's depth options: from the counting bound of `depth.shallowest` up to `depth`."""
     lowest, highest = DEPTH_OPTIONS[name]
     found = find_problem(kb, problem)
-    top = default_top(kb, found) if found is not None else None
-    bound = shallowest(kb, hierarchy, found, top) if found is not None and top is not None else None
+    assert found is not None, "planning_problem found it"
+    top = default_top(kb, found)
+    bound = shallowest(kb, hierarchy, found, top) if top is not None else None
     params = {} if depth is None else {highest: str(depth)}
     if bound is None:
         return params
