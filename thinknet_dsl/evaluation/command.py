@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from thinknet_dsl.cli import PLANNERS_MISSING, _fail, _usable, with_cache_options
-from thinknet_dsl.runtime.command import repair_plan_option
+from thinknet_dsl.runtime.command import max_calls_option, max_depth_option, repair_plan_option
 
 
 def _slug(text: str) -> str:
@@ -60,8 +60,8 @@ async def _trials(kb, spec: str, problems: list[str], samples: int, base_url: st
 @click.option("--problem", "problems", multiple=True, help="Only these problems (repeatable; default: all).")
 @click.option("--concurrency", type=click.IntRange(min=1), default=4, show_default=True, help="Runs at once.")
 @repair_plan_option
-@click.option("--max-calls", type=click.IntRange(min=1), default=1000, show_default=True, help="Per run.")
-@click.option("--max-depth", type=click.IntRange(min=1), default=16, show_default=True, help="Deepest tree level.")
+@max_calls_option
+@max_depth_option
 @click.option("--base-url", default=None, help="For `openai:` specs (default: $TNETC_LLM_BASE_URL or OpenAI).")
 @click.option(
     "--json",

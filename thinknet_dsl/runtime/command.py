@@ -79,6 +79,12 @@ class _Display:
             self.shown = 0.0
 
 
+max_depth_option = click.option(
+    "--max-depth", type=click.IntRange(min=1), default=16, show_default=True, help="The deepest tree level expanded."
+)
+max_calls_option = click.option(
+    "--max-calls", type=click.IntRange(min=1), default=1000, show_default=True, help="LLM calls per run."
+)
 repair_plan_option = click.option(
     "--repair-plan",
     type=click.IntRange(min=0),
@@ -103,8 +109,8 @@ repair_plan_option = click.option(
 @click.option("--base-url", default=None, help="The server's base URL (default: $TNETC_LLM_BASE_URL or OpenAI).")
 @click.option("--json-mode", is_flag=True, help="Ask for plain JSON instead of a strict JSON Schema.")
 @click.option("--timeout", type=click.FloatRange(min=0, min_open=True), default=None, help="Seconds per LLM call.")
-@click.option("--max-depth", type=click.IntRange(min=1), default=16, show_default=True)
-@click.option("--max-calls", type=click.IntRange(min=1), default=1000, show_default=True)
+@max_depth_option
+@max_calls_option
 @click.option("--max-tokens", type=click.IntRange(min=1), default=None, help="Tokens for the whole run.")
 @click.option("--retries", type=click.IntRange(min=0), default=2, show_default=True, help="Repairs per node.")
 @repair_plan_option
