@@ -61,7 +61,7 @@ class _Charges:
     def __init__(self, kb: ir.KnowledgeBase, run: Run) -> None:
         self.kb, self.run = kb, run
         self.nodes = {path: node for node, path, _ in run.walk()}
-        self.leaves = [path for node, path, _ in run.walk() if node.status == "leaf"]
+        self.leaves = [path for path, node in self.nodes.items() if node.status == "leaf"]  # in tree order
         self.reopened = {repair.node for repair in run.repairs}
         self.charged: dict[str, list[str]] = {}
 
