@@ -54,7 +54,7 @@ problem p { objects { x: thing } goal { ready, done(x) } }
 
 
 def load(path: Path) -> ir.KnowledgeBase:
-    compilation = compile_file(path)
+    compilation = compile_file(path, project=Path("/"))  # the stool, in a temporary folder, imports the assembly
     assert not [d for d in compilation.diagnostics if d.is_error], compilation.diagnostics
     return compilation.kb
 

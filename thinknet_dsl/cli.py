@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from pathlib import Path
 
 import click
@@ -18,7 +18,10 @@ from thinknet_dsl.diagnostics import Diagnostic, did_you_mean, has_errors
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
 
-def _echo_diagnostics(diagnostics: list[Diagnostic], fmt: str = "text", err: bool = False) -> None:
+def _echo_diagnostics(
+    diagnostics: list[Diagnostic], fmt: str = "text", err: bool = False, files: Collection[str] = ()
+) -> None:
+    """Print `diagnostics`; the text format quotes source lines of `files` (the `.tnet` files read) only."""
     if not diagnostics:
         return
     if fmt == "json":
@@ -26,12 +29,38 @@ def _echo_diagnostics(diagnostics: list[Diagnostic], fmt: str = "text", err: boo
     elif fmt == "concise":
         click.echo(render.concise(diagnostics), nl=False, err=err)
     else:
-        click.echo(render.text(diagnostics, render.disk_lines()), nl=False, err=err)
+        click.echo(render.text(diagnostics, render.disk_lines(files)), nl=False, err=err)
 
 
 def _is_io_failure(diagnostics: list[Diagnostic]) -> bool:
     """The root file itself could not be read: a usage/I-O problem, not a finding."""
     return any(d.code == "TN001" and d.span is None for d in diagnostics)
+
+
+_PROJECT = "tnetc.project"
+
+
+def _remember_project(ctx: click.Context, _param: click.Parameter, value: Path | None) -> None:
+    ctx.meta[_PROJECT] = value
+
+
+#: `--root DIR`, the project root: kept in the click context, where `given_project` finds it, so
+#: that every command loading a knowledge base takes it without passing it along.
+project_option = click.option(
+    "--root",
+    type=click.Path(file_okay=False, exists=True, path_type=Path),
+    default=None,
+    expose_value=False,
+    callback=_remember_project,
+    help="The project root: imports and files outside it are not read (default: the nearest folder"
+    " up from each file with tnet.toml, pyproject.toml or .git, else the file's folder).",
+)
+
+
+def given_project() -> Path | None:
+    """The `--root` of the command being run, if any."""
+    ctx = click.get_current_context(silent=True)
+    return ctx.meta.get(_PROJECT) if ctx else None
 
 
 cache_options = [
@@ -42,10 +71,12 @@ cache_options = [
         help="Where to keep the cache of resolved files (default: .tnetc_cache, or $TNETC_CACHE_DIR).",
     ),
     click.option("--no-cache", is_flag=True, help="Neither read nor write the cache."),
+    project_option,
 ]
 
 
 def with_cache_options(command: Callable) -> Callable:
+    """The front end's options (the cache's and `--root`) on a command that loads knowledge bases."""
     for option in reversed(cache_options):
         command = option(command)
     return command
@@ -61,7 +92,7 @@ def _compile(path: Path, cache_dir: Path | None, no_cache: bool, *, need_kb: boo
     from thinknet_dsl.compiler import compile_file
 
     with collector.paused():
-        compilation = compile_file(path, _cache_dir(cache_dir, no_cache))
+        compilation = compile_file(path, _cache_dir(cache_dir, no_cache), given_project())
         if need_kb:
             compilation.kb  # noqa: B018  (reads a cached IR now, while the collector is paused)
         gc.freeze()
@@ -74,7 +105,7 @@ def _refuse_errors(compilation, outcome: str, fmt: str = "text", code: int | Non
     errors = [d for d in compilation.diagnostics if d.is_error]
     if not errors:
         return
-    _echo_diagnostics(errors, fmt)
+    _echo_diagnostics(errors, fmt, files=compilation.files)
     if fmt != "json":
         click.echo(f"{render.summary(compilation.diagnostics, 1)} {outcome}", err=True)
     sys.exit(code if code is not None else EXIT_USAGE if _is_io_failure(errors) else EXIT_FINDINGS)
@@ -173,9 +204,12 @@ def main() -> None:
 def check(files: tuple[Path, ...], fmt: str, cache_dir: Path | None, no_cache: bool) -> None:
     """Check FILES (and what they import) for errors and warnings."""
     found: list[Diagnostic] = []
+    read: set[str] = set()
     for path in files:
-        found.extend(_compile(path, cache_dir, no_cache, need_kb=False).diagnostics)
-    _echo_diagnostics(found, fmt)
+        compilation = _compile(path, cache_dir, no_cache, need_kb=False)
+        found.extend(compilation.diagnostics)
+        read |= compilation.files
+    _echo_diagnostics(found, fmt, files=read)
     if fmt != "json":
         click.echo(render.summary(found, len(files)), err=True)
     if _is_io_failure(found):
@@ -221,7 +255,7 @@ def _emit_planning(kb, out: Path, problem: str | None, *, hierarchical: bool) ->
         written, diagnostics = export(kb, out, hierarchical=hierarchical, problem=problem)
     except ImportError:
         _fail(PLANNERS_MISSING)
-    _echo_diagnostics(diagnostics)
+    _echo_diagnostics(diagnostics, files=kb.files)
     return written
 
 
@@ -369,7 +403,7 @@ def verify_command(
         with deep_json():
             click.echo(json.dumps(report_json(report, kb), indent=2, ensure_ascii=False))
     else:
-        _echo_diagnostics([f.diagnostic for f in report.findings])
+        _echo_diagnostics([f.diagnostic for f in report.findings], files=kb.files)
         click.echo(summary(report), nl=False)
     sys.exit(EXIT_OK if report.valid else EXIT_FINDINGS)
 
@@ -419,7 +453,7 @@ def solve_command(
         _fail(str(error))
     except PlanningError as error:
         _fail(str(error), EXIT_FINDINGS)
-    _echo_diagnostics(diagnostics)
+    _echo_diagnostics(diagnostics, files=kb.files)
     text = json.dumps(plan, indent=2, ensure_ascii=False) + "\n"
     _emit_text(text, out)
     steps = len(plan["subtask_sequence"])

@@ -10,12 +10,13 @@ from __future__ import annotations
 import hashlib
 import os
 import pickle
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from importlib import metadata
 from pathlib import Path
 
 from thinknet_dsl import collector
 from thinknet_dsl.diagnostics import Diagnostic, has_errors
+from thinknet_dsl.fileio import read_bytes
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.resolve import display_path, load
 from thinknet_dsl.syntax.parse import grammar_text
@@ -25,17 +26,20 @@ DEFAULT_CACHE_DIR = Path(".tnetc_cache")
 
 class Compilation:
     """A checked knowledge base. From the cache, the IR is read only when first asked for:
-    `tnetc check` needs just the diagnostics."""
+    `tnetc check` needs just the diagnostics. `files` are the files read as `.tnet` source (as
+    diagnostics name them): the only ones whose lines a report may quote."""
 
     def __init__(
         self,
         kb: ir.KnowledgeBase | Callable[[], ir.KnowledgeBase],
         diagnostics: list[Diagnostic],
         from_cache: bool = False,
+        files: Collection[str] = (),
     ) -> None:
         self._kb = kb
         self.diagnostics = diagnostics
         self.from_cache = from_cache
+        self.files = frozenset(files)
 
     @property
     def kb(self) -> ir.KnowledgeBase:
@@ -59,15 +63,16 @@ def _fingerprint() -> str:
     return hashlib.sha256("\n".join([version, grammar_text(), *stamps]).encode()).hexdigest()
 
 
-def _entry_paths(cache_dir: Path, root: Path) -> tuple[Path, Path]:
+def _entry_paths(cache_dir: Path, root: Path, project: Path | None) -> tuple[Path, Path]:
     """The entry's two files: the file hashes with the diagnostics, and the IR."""
-    key = hashlib.sha256(f"{_fingerprint()}\n{os.path.abspath(root)}\n{Path.cwd()}".encode()).hexdigest()[:32]
+    where = f"{os.path.abspath(root)}\n{Path.cwd()}\n{project and os.path.abspath(project)}"
+    key = hashlib.sha256(f"{_fingerprint()}\n{where}".encode()).hexdigest()[:32]
     return cache_dir / f"{key}.diagnostics.pickle", cache_dir / f"{key}.ir.pickle"
 
 
 def _file_hash(path: str) -> str | None:
     try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        return hashlib.sha256(read_bytes(path)).hexdigest()
     except OSError:
         return None
 
@@ -81,7 +86,7 @@ def _digest(hashes: dict[str, str]) -> str:
     return hashlib.sha256(repr(sorted(hashes.items())).encode()).hexdigest()
 
 
-def _lookup(head: Path, body: Path, root: Path) -> Compilation | None:
+def _lookup(head: Path, body: Path, root: Path, project: Path | None) -> Compilation | None:
     try:
         hashes, diagnostics = _unpickle(head)
     except Exception:  # a missing, stale, truncated or foreign entry is simply a miss
@@ -97,9 +102,9 @@ def _lookup(head: Path, body: Path, root: Path) -> Compilation | None:
         except Exception:  # overwritten meanwhile by a run over other contents: resolve anew
             pass
         with collector.paused():
-            return load(root).kb
+            return load(root, project=project).kb
 
-    return Compilation(read_ir, diagnostics, from_cache=True)
+    return Compilation(read_ir, diagnostics, from_cache=True, files=hashes)
 
 
 def _store(head: Path, body: Path, hashes: dict[str, str], compilation: Compilation) -> None:
@@ -118,19 +123,20 @@ def _store(head: Path, body: Path, hashes: dict[str, str], compilation: Compilat
         pass  # a read-only or full disk costs speed, never correctness
 
 
-def compile_file(path: Path, cache_dir: Path | None = None) -> Compilation:
-    """Parse, resolve and check `path` and its imports; `cache_dir=None` disables caching."""
+def compile_file(path: Path, cache_dir: Path | None = None, project: Path | None = None) -> Compilation:
+    """Parse, resolve and check `path` and its imports, read from the project rooted at `project`
+    (default: `project.project_root(path)`); `cache_dir=None` disables caching."""
     from thinknet_dsl.check import check
 
-    entry = _entry_paths(cache_dir, path) if cache_dir else None
-    if entry and (hit := _lookup(*entry, path)):
+    entry = _entry_paths(cache_dir, path, project) if cache_dir else None
+    if entry and (hit := _lookup(*entry, path, project)):
         return hit
     with collector.paused():
-        resolution = load(path)
+        resolution = load(path, project=project)
         read = display_path(path) in resolution.hashes
         diagnostics = resolution.diagnostics + (check(resolution.kb, resolution.broken_names) if read else [])
     diagnostics.sort(key=Diagnostic.sort_key)
-    compilation = Compilation(resolution.kb, diagnostics)
+    compilation = Compilation(resolution.kb, diagnostics, files=resolution.hashes)
     if entry and read:
         _store(*entry, resolution.hashes, compilation)
     return compilation

@@ -47,6 +47,8 @@ CODES: dict[str, Code] = _codes(
     ("TN001", "unreadable-file", E, "A file cannot be read or is not UTF-8 text."),
     ("TN002", "import-not-found", E, "An `import` names a file that does not exist."),
     ("TN003", "import-cycle", E, "Files import each other in a cycle."),
+    ("TN004", "import-outside-project", E, "An `import` names a file outside the project root, or not a `.tnet` file."),
+    ("TN005", "unsafe-template-name", E, "A `template` name could reach outside the templates folder."),
     ("TN006", "unknown-kb-type", W, "An imported parameter type has no .tnet equivalent; `text` is used."),
     ("TN007", "invalid-kb-json", E, "The imported JSON does not have the knowledge-base shape."),
     ("TN101", "syntax-error", E, "The parser met a token it did not expect."),

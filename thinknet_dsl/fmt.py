@@ -1,12 +1,14 @@
 """`tnetc fmt`: rewrite `.tnet` files in the canonical layout, or say which would change.
 
 Exit codes: 0 nothing to do (or all rewritten), 1 a file would change (`--check`, `--diff`) or
-has syntax errors, 2 a usage or I/O problem.
+has syntax errors, 2 a usage or I/O problem. Files are read as `tnetc check` reads them: `.tnet`
+files of their project only (`thinknet_dsl.project`), regular files up to the size limit.
 """
 
 from __future__ import annotations
 
 import difflib
+import errno
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -14,7 +16,9 @@ from pathlib import Path
 import click
 
 from thinknet_dsl import render
-from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE
+from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE, given_project, project_option
+from thinknet_dsl.fileio import FileRefused, read_text
+from thinknet_dsl.project import project_root, refusal
 from thinknet_dsl.syntax.format import FormatError, format_source
 
 STDIN = "-"
@@ -34,6 +38,15 @@ def unified_diff(before: str, after: str, name: str) -> str:
     """`git diff`-style differences from `before` to `after`, both named `name`."""
     lines = difflib.unified_diff(before.splitlines(keepends=True), after.splitlines(keepends=True), name, name)
     return "".join(line if line.endswith("\n") else line + "\n\\ No newline at end of file\n" for line in lines)
+
+
+def _read(path: Path) -> str:
+    """The text of the `.tnet` file `path`, read as `tnetc check` reads it: `OSError` (`FileRefused`
+    for a file of another project, a FIFO, a device or a file over the size limit) or
+    `UnicodeDecodeError` when it cannot be read."""
+    if (outside := refusal(path, given_project() or project_root(path))) is not None:
+        raise FileRefused(errno.EACCES, outside, str(path))
+    return read_text(path, encoding="utf-8")
 
 
 def _report(error: FormatError, text: str, name: str) -> None:
@@ -63,6 +76,7 @@ def _stdin(check: bool, show_diff: bool) -> None:
 @click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--check", is_flag=True, help="Write nothing; list the files that would change, exit 1 if any.")
 @click.option("--diff", "show_diff", is_flag=True, help="Write nothing; print a unified diff, exit 1 if any.")
+@project_option
 def fmt(paths: tuple[Path, ...], check: bool, show_diff: bool) -> None:
     """Format PATHS (files, and the .tnet files in folders) in the canonical layout, keeping comments.
 
@@ -76,7 +90,7 @@ def fmt(paths: tuple[Path, ...], check: bool, show_diff: bool) -> None:
     changed, unchanged, broken, unreadable = [], 0, 0, 0
     for path in tnet_files(paths):
         try:
-            text = path.read_text(encoding="utf-8")
+            text = _read(path)
             formatted = format_source(text, str(path))
         except FormatError as error:
             _report(error, text, str(path))

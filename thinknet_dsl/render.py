@@ -1,29 +1,34 @@
 """Render diagnostics for people (`text`, `concise`) and for programs (`json`).
 
-Renderers are pure functions of the diagnostics and a way to read source lines.
+Renderers are pure functions of the diagnostics and a way to read source lines. Only the lines of
+files read as `.tnet` source in this run are ever quoted: a diagnostic may name any path (a plan
+file, a JSON import, a file an import points at), and its text is not ours to print.
 """
 
 from __future__ import annotations
 
 import json
 from collections import Counter
-from collections.abc import Callable, Sequence
-from pathlib import Path
+from collections.abc import Callable, Collection, Sequence
 
 from thinknet_dsl.diagnostics import CODES, Diagnostic
+from thinknet_dsl.fileio import read_text
 
 #: Returns the lines of a source file, or None when it cannot be read.
 SourceLines = Callable[[str], list[str] | None]
 
 
-def disk_lines() -> SourceLines:
-    """A memoising reader of source files from disk."""
+def disk_lines(files: Collection[str]) -> SourceLines:
+    """A memoising reader of the source `files` (as diagnostics name them) from disk; any other
+    path has no lines."""
     cache: dict[str, list[str] | None] = {}
 
     def read(path: str) -> list[str] | None:
+        if path not in files:
+            return None
         if path not in cache:
             try:
-                cache[path] = Path(path).read_text(encoding="utf-8-sig").splitlines()
+                cache[path] = read_text(path).splitlines()
             except (OSError, UnicodeDecodeError):
                 cache[path] = None
         return cache[path]

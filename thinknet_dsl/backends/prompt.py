@@ -2,14 +2,17 @@
 
 The input JSON has exactly the paper's keys, in its order (`PromptEmitter.input`). The prompt
 is rendered from jinja2 templates shipped in `thinknet_dsl/templates/` (read through
-`importlib.resources`), which a user directory may override file by file. Templates run
-sandboxed with `StrictUndefined`; every template problem becomes a `TemplateProblem` naming the
-template file and line. A prompt holds only the task's neighbourhood: the task, its subtasks,
-their parameters and its examples."""
+`importlib.resources`), which a user directory may override file by file. Template names are
+paths inside these folders only: a name with `..`, a leading `/`, a backslash or a drive letter
+is refused, and a user's file is read only when its real path is inside the folder, with the size
+limit. Templates run sandboxed with `StrictUndefined`; every template problem becomes a
+`TemplateProblem` naming the template file and line. A prompt holds only the task's
+neighbourhood: the task, its subtasks, their parameters and its examples."""
 
 from __future__ import annotations
 
 import json
+import os
 import traceback
 from collections.abc import Callable
 from functools import cached_property, lru_cache
@@ -19,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import jinja2
+from jinja2.loaders import split_template_path
 from jinja2.sandbox import SandboxedEnvironment
 
 from thinknet_dsl.backends.errors import BackendError
@@ -30,7 +34,9 @@ from thinknet_dsl.backends.schema import (
     subtask_params,
 )
 from thinknet_dsl.diagnostics import did_you_mean
+from thinknet_dsl.fileio import read_text
 from thinknet_dsl.model import calls, ir, patterns
+from thinknet_dsl.project import printable, template_name_problem
 
 TASK_TEMPLATE = "task.j2"
 MANAGER_TEMPLATE = "manager.j2"
@@ -76,13 +82,49 @@ class PackageTemplates(jinja2.BaseLoader):
         self.root = root or resources.files("thinknet_dsl") / "templates"
 
     def get_source(self, environment: jinja2.Environment, template: str) -> tuple[str, str, Callable[[], bool]]:
-        path = self.root.joinpath(*template.split("/"))
+        path = self.root.joinpath(*split_template_path(template))  # no `..`: TemplateNotFound
         if not path.is_file():
             raise jinja2.TemplateNotFound(template)
         return path.read_text(encoding="utf-8"), str(path), lambda: True
 
     def list_templates(self) -> list[str]:
         return sorted(entry.name for entry in self.root.iterdir() if entry.name.endswith(".j2"))
+
+
+def _mtime(path: str) -> int | None:
+    try:
+        return os.stat(path).st_mtime_ns
+    except OSError:
+        return None
+
+
+class FolderTemplates(jinja2.BaseLoader):
+    """The templates of a user's folder: only files whose real path (every link followed) is inside
+    it, read with the size limit (`fileio.read_text`); reloaded when their file changes."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.real = Path(os.path.realpath(folder))
+
+    def get_source(self, environment: jinja2.Environment, template: str) -> tuple[str, str, Callable[[], bool]]:
+        path = os.path.join(self.folder, *split_template_path(template))  # no `..`: TemplateNotFound
+        real = os.path.realpath(path)
+        if not Path(real).is_relative_to(self.real) or not os.path.exists(real):
+            raise jinja2.TemplateNotFound(template)
+        stamp = _mtime(real)
+        try:
+            text = read_text(real, encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as error:
+            reason = getattr(error, "strerror", None) or error
+            raise TemplateProblem(f"{path}: cannot read the template: {reason}", path) from None
+        return text, os.path.normpath(path), lambda: _mtime(real) == stamp
+
+    def list_templates(self) -> list[str]:
+        return sorted(
+            Path(parent, name).relative_to(self.folder).as_posix()
+            for parent, _, names in os.walk(self.folder)
+            for name in names
+        )
 
 
 def shipped_templates() -> list[str]:
@@ -103,7 +145,7 @@ def environment(templates: Path | None = None) -> SandboxedEnvironment:
     once per emitter; jinja reloads a template whose file changed."""
     loaders: list[jinja2.BaseLoader] = [PackageTemplates()]
     if templates is not None:
-        loaders.insert(0, jinja2.FileSystemLoader(str(templates)))
+        loaders.insert(0, FolderTemplates(templates))
     return SandboxedEnvironment(
         loader=jinja2.ChoiceLoader(loaders),
         undefined=jinja2.StrictUndefined,
@@ -252,6 +294,8 @@ class PromptEmitter:
 
     def _template(self, task: str) -> jinja2.Template:
         name, setter = self._chosen.get(task, (TASK_TEMPLATE, None))
+        if (problem := template_name_problem(name)) is not None:  # `tnetc check` reports it too (TN005)
+            raise TemplateProblem(f"template `{printable(name)}`{self._set_by(setter)} {problem}", name)
         if name not in self._loaded:
             try:
                 self._loaded[name] = self.env.get_template(name)
@@ -261,16 +305,20 @@ class PromptEmitter:
                 raise _template_problem(error, name) from None
         return self._loaded[name]
 
+    @staticmethod
+    def _set_by(setter: ir.Node | None) -> str:
+        if isinstance(setter, ir.Planner):
+            return f" (set by planner `{setter.name}` at {setter.span})"
+        if isinstance(setter, ir.Manager):
+            return f" (set by the manager at {setter.span})"
+        return ""
+
     def _not_found(self, name: str, setter: ir.Node | None) -> TemplateProblem:
         where = [str(self.templates)] if self.templates is not None else []
         where.append(str(PackageTemplates().root))
-        by = ""
-        if isinstance(setter, ir.Planner):
-            by = f" (set by planner `{setter.name}` at {setter.span})"
-        elif isinstance(setter, ir.Manager):
-            by = f" (set by the manager at {setter.span})"
         hint = did_you_mean(name, self.env.list_templates())
-        text = f"template `{name}`{by} not found in {' or '.join(where)}" + (f"; {hint}" if hint else "")
+        text = f"template `{name}`{self._set_by(setter)} not found in {' or '.join(where)}"
+        text += f"; {hint}" if hint else ""
         return TemplateProblem(text, name)
 
     # ------------------------------------------------------------------ the input JSON
@@ -372,6 +420,8 @@ class PromptEmitter:
         template, context = self._template(task), self.context(task, data, input_json)
         try:
             return template.render(context)
+        except TemplateProblem:  # an included template that cannot be read
+            raise
         except Exception as error:  # a user template may fail in any way; report where
             raise _template_problem(error, template.name or self.template_name(task)) from None
 

@@ -17,7 +17,10 @@ from thinknet_dsl.verify.codes import DOCS as VERIFY_DOCS
 _OTHER_DOCS = {
     "TN001": """
         ## What it does
-        Reports a file that cannot be read, holds binary data (a NUL byte) or is not UTF-8.
+        Reports a file that cannot be read, holds binary data (a NUL byte) or is not UTF-8; and a
+        root file tnetc will not read: not a regular file (a FIFO, a device), larger than the size
+        limit (`TNETC_MAX_FILE_BYTES`, 8 MiB by default), or, by its real path, outside the project
+        root or not a `.tnet` file (see TN004).
 
         ## Why is this bad?
         Nothing in it can be checked or compiled.
@@ -27,7 +30,9 @@ _OTHER_DOCS = {
     """,
     "TN002": """
         ## What it does
-        Reports an `import` whose file does not exist or cannot be read.
+        Reports an `import` whose file does not exist or cannot be read: a path no file can have
+        (a NUL character), a folder, a FIFO or a device (refused at once, never waited on), or a
+        file larger than the size limit (`TNETC_MAX_FILE_BYTES`, 8 MiB by default).
 
         ## Example
         ```tnet
@@ -37,6 +42,49 @@ _OTHER_DOCS = {
         ## Use instead
         ```tnet
         import "lib/common.tnet"   // relative to the importing file
+        ```
+    """,
+    "TN004": """
+        ## What it does
+        Reports an `import` of a file outside the project root, or of a file that is not a `.tnet`
+        file; the file is not read. Symbolic links are followed first: a link inside the project to
+        a file outside it is refused too. The project root is the nearest folder, from the root
+        file's own folder upward, that holds `tnet.toml`, `pyproject.toml` or `.git`, else the root
+        file's folder; `--root DIR` sets it instead.
+
+        ## Why is this bad?
+        A knowledge base is often someone else's input (`tnetc lint` on a pull request): an import
+        of `/etc/passwd` or `../../.git-credentials` would put that file's text into messages,
+        logs and prompts.
+
+        ## Example
+        ```tnet
+        import "../../shared/common.tnet"
+        ```
+
+        ## Use instead
+        ```tnet
+        import "shared/common.tnet"   // inside the project (or run with --root ../..)
+        ```
+    """,
+    "TN005": """
+        ## What it does
+        Reports a `template` name of a `manager` or `planner` that could name a file outside the
+        templates folders: one with a `..` part, a leading `/`, a backslash or a drive letter.
+        `tnetc compile` and `tnetc plan` refuse such a name too.
+
+        ## Why is this bad?
+        The template's text goes into the prompts, the run files and the model's input: a name
+        such as `../../secret` would send any file there.
+
+        ## Example
+        ```tnet
+        manager Build { template "../../prompts/boss.j2" }
+        ```
+
+        ## Use instead
+        ```tnet
+        manager Build { template "prompts/boss.j2" }   // inside the --templates folder
         ```
     """,
     "TN003": """

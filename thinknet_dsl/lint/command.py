@@ -31,7 +31,7 @@ def _version() -> str:
 def _rendered(report: Report, fmt: str) -> str:
     findings = report.findings
     if fmt == "text":
-        return render.text(findings, render.disk_lines())
+        return render.text(findings, render.disk_lines(report.read))
     if fmt == "concise":
         return render.concise(findings)
     if fmt == "json":
@@ -42,7 +42,7 @@ def _rendered(report: Report, fmt: str) -> str:
         return annotations(findings)
     from thinknet_dsl.lint.sarif import sarif
 
-    log = sarif(findings, render.disk_lines(), Path.cwd(), _version())
+    log = sarif(findings, render.disk_lines(report.read), Path.cwd(), _version())
     return json.dumps(log, indent=2, ensure_ascii=False) + "\n"
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from thinknet_dsl.diagnostics import CODES, Diagnostic, Severity, did_you_mean
+from thinknet_dsl.fileio import read_text
 from thinknet_dsl.model.resolve import display_path
 
 LEVELS = ("error", "warning", "info", "none")
@@ -88,9 +89,10 @@ def find_config(paths: Sequence[Path]) -> Path | None:
 
 def _read(path: Path) -> str:
     try:
-        return path.read_text(encoding="utf-8-sig")
+        return read_text(path)
     except (OSError, UnicodeDecodeError) as error:
-        raise ConfigError(f"{display_path(path)}: cannot read the configuration: {error}") from None
+        reason = getattr(error, "strerror", None) or error
+        raise ConfigError(f"{display_path(path)}: cannot read the configuration: {reason}") from None
 
 
 def _parts(key: str) -> tuple[str, ...]:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from thinknet_dsl.compiler import Compilation, compile_file
 from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.fileio import read_text
 from thinknet_dsl.lint.config import Config
 from thinknet_dsl.lint.style import style
 from thinknet_dsl.lint.suppress import Suppression, apply_suppressions, read_suppressions
@@ -31,6 +32,8 @@ class Report:
     suppressed: int
     #: The messages of linted files that could not be read at all (a usage problem).
     unreadable: list[str]
+    #: The files read as `.tnet` source (as findings name them): the only ones a report may quote.
+    read: frozenset[str]
 
 
 def declaration_starts(kb: ir.KnowledgeBase) -> dict[str, list[int]]:
@@ -60,7 +63,7 @@ def _suppressions(starts: dict[str, list[int]], files: Iterable[str]) -> tuple[l
     problems: list[Diagnostic] = []
     for file in files:
         try:
-            text = Path(file).read_text(encoding="utf-8-sig")
+            text = read_text(file)
         except (OSError, UnicodeDecodeError):  # reported as TN001 by the front end
             continue
         suppressions, malformed = read_suppressions(text, file, starts.get(file, []))
@@ -74,11 +77,13 @@ def lint(files: Sequence[Path], config: Config, front_end: Callable[[Path], Comp
     found: dict[Diagnostic, None] = {}
     starts: dict[str, list[int]] = {}
     read: dict[str, None] = {}
+    sources: set[str] = set()
     unreadable: list[str] = []
     linted = {display_path(path) for path in files}
     for path in files:
         compilation = front_end(path)
         unreadable += [d.message for d in compilation.diagnostics if d.code == "TN001" and d.span is None]
+        sources |= compilation.files
         kb = compilation.kb
         whole = ir.Span(display_path(path), 1, 1, 1, 1)  # for findings about the whole knowledge base
         checked = [d if d.span else replace(d, span=whole) for d in compilation.diagnostics]
@@ -91,4 +96,4 @@ def lint(files: Sequence[Path], config: Config, front_end: Callable[[Path], Comp
     kept, unused = apply_suppressions(selected, active)
     extra = [d for d in [*malformed, *unused] if d.span.file in linted and config.reports(d)]
     findings = sorted([*kept, *extra], key=Diagnostic.sort_key)
-    return Report(findings, len(files), len(selected) - len(kept), unreadable)
+    return Report(findings, len(files), len(selected) - len(kept), unreadable, frozenset(sources))

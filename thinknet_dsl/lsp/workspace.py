@@ -1,6 +1,7 @@
 """The knowledge bases behind open documents: diagnostics of a buffer, and its world of names.
 
-Open documents are read from their (unsaved) buffers, every other file from disk. Diagnostics
+Open documents are read from their (unsaved) buffers, every other file from disk, and only files
+of the document's project (`thinknet_dsl.project`), as `tnetc check` reads them. Diagnostics
 come from the compiler's own `load` and `check`, so they equal `tnetc check`'s; both they and
 the world of names parse through one `IncrementalParser`, so a check or a request after an edit
 parses only the declarations that changed.
@@ -14,10 +15,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.fileio import read_bytes
 from thinknet_dsl.lsp.incremental import IncrementalParser
 from thinknet_dsl.lsp.index import ModuleIndex, World, index_module
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.resolve import decode, display_path, load
+from thinknet_dsl.project import project_root, refusal
 
 #: Open documents' texts by absolute path.
 Buffers = Mapping[Path, str]
@@ -46,7 +49,7 @@ def check_buffer(root: Path, buffers: Buffers, parser: IncrementalParser) -> Che
 
     def read(path: Path) -> bytes:
         text = buffers.get(path)
-        return text.encode("utf-8") if text is not None else path.read_bytes()
+        return text.encode("utf-8") if text is not None else read_bytes(path)
 
     with collector.paused():
         resolution = load(root, read, parser.parse)
@@ -75,7 +78,7 @@ class Parses:
         if path in buffers:
             return buffers[path]
         try:
-            text, _ = decode(path.read_bytes(), display_path(path))
+            text, _ = decode(read_bytes(path), display_path(path))
         except OSError:
             return None
         return text
@@ -92,12 +95,19 @@ class Parses:
         return entry
 
     def world(self, root: Path, buffers: Buffers) -> World:
-        """The names of `root` and every file it imports, imports first."""
+        """The names of `root` and every file it imports, imports first (files `tnetc check` would
+        not read left out)."""
         order: list[_Parsed] = []
         seen: set[Path] = set()
+        project = project_root(root)
 
         def visit(path: Path) -> None:
             seen.add(path)
+            try:
+                if refusal(path, project) is not None:
+                    return
+            except ValueError:  # no file can have this name
+                return
             entry = self.get(path, buffers)
             if entry is None:
                 return

@@ -1,8 +1,10 @@
 """Load a root `.tnet` file and its imports, and merge them into one `KnowledgeBase`.
 
 Imports are resolved relative to the importing file; missing files and import cycles are
-reported at the `import` line. Duplicate names are reported at the second declaration
-(the first one wins). Name and type checks over the merged base live in `check/`.
+reported at the `import` line, and so is an import of a file outside the project root or not a
+`.tnet` file, which is never read (`thinknet_dsl.project`). Files are read with
+`fileio.read_bytes`: regular files only, up to the size limit. Duplicate names are reported at the
+second declaration (the first one wins). Name and type checks over the merged base live in `check/`.
 """
 
 from __future__ import annotations
@@ -14,7 +16,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.fileio import FileRefused, read_bytes
 from thinknet_dsl.model import ir
+from thinknet_dsl.project import printable, project_root, refusal
 from thinknet_dsl.syntax.parse import ParseResult, parse_text
 
 #: Reads a file's bytes; tests and the language server pass their own (unsaved buffers).
@@ -64,13 +68,28 @@ def decode(data: bytes, path: str) -> tuple[str | None, Diagnostic | None]:
         )
 
 
-def _read_disk(path: Path) -> bytes:
-    return path.read_bytes()
+OUTSIDE_HELP = (
+    "tnetc reads only `.tnet` files inside the project root (the nearest folder up from the root file"
+    " with tnet.toml, pyproject.toml or .git); `--root DIR` sets another"
+)
 
 
-def load(root: Path, reader: Reader = _read_disk, parse: Parser = parse_text) -> Resolution:
+def _not_read(
+    via: ir.Import | None, shown: str, reason: str, code: str = "TN002", help: str | None = None
+) -> Diagnostic:
+    """Why a file was not read: at the `import` that names it (`code`), or TN001 for the root file."""
+    if via is None:
+        return Diagnostic("TN001", f"cannot read `{printable(shown)}`: {reason}", None, help=help)
+    return Diagnostic(code, f"cannot import `{printable(via.path)}`: {reason}", via.span, help=help)
+
+
+def load(
+    root: Path, reader: Reader = read_bytes, parse: Parser = parse_text, project: Path | None = None
+) -> Resolution:
     """Parse `root` and every file it imports (reading with `reader`, parsing with `parse`, e.g.
-    the language server's incremental parser), then merge them."""
+    the language server's incremental parser), then merge them. Only files of the project rooted
+    at `project` (default: `project_root(root)`) are read."""
+    project = Path(os.path.abspath(project)) if project else project_root(root)
     modules: list[ir.Module] = []
     diagnostics: list[Diagnostic] = []
     broken: set[str] = set()
@@ -93,20 +112,19 @@ def load(root: Path, reader: Reader = _read_disk, parse: Parser = parse_text) ->
         if path in done:
             return
         try:
+            outside = refusal(path, project)
+        except ValueError:  # a NUL or a lone surrogate
+            diagnostics.append(_not_read(via, shown, "no file can have this name"))
+            return
+        if outside is not None:
+            diagnostics.append(_not_read(via, shown, outside, "TN004", help=OUTSIDE_HELP))
+            return
+        try:
             data = reader(path)
         except OSError as error:
-            reason = error.strerror or type(error).__name__
-            if via is None:
-                diagnostics.append(Diagnostic("TN001", f"cannot read `{shown}`: {reason}", None))
-            else:
-                diagnostics.append(
-                    Diagnostic(
-                        "TN002",
-                        f"cannot import `{via.path}`: {reason}",
-                        via.span,
-                        help=f"the path is relative to `{display_path(stack[-1].parent)}`",
-                    )
-                )
+            missing = via is not None and not isinstance(error, FileRefused)
+            relative = f"the path is relative to `{display_path(stack[-1].parent)}`" if missing else None
+            diagnostics.append(_not_read(via, shown, error.strerror or type(error).__name__, help=relative))
             return
         done.add(path)
         hashes[shown] = hashlib.sha256(data).hexdigest()

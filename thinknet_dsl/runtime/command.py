@@ -231,6 +231,6 @@ def plan(
     if report is None:
         click.echo(f"The plan is incomplete; the run is saved in `{out}` (continue with `--resume`).", err=True)
         sys.exit(EXIT_FINDINGS)
-    _echo_diagnostics([f.diagnostic for f in report.findings] + unallocated, err=True)
+    _echo_diagnostics([f.diagnostic for f in report.findings] + unallocated, err=True, files=kb.files)
     click.echo(summary(report), nl=False, err=True)
     sys.exit(EXIT_OK if report.valid and not unallocated else EXIT_FINDINGS)

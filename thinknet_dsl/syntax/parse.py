@@ -20,6 +20,7 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 from thinknet_dsl import collector
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
+from thinknet_dsl.project import printable, template_name_problem
 
 DECLARATION_START = re.compile(
     r"^(?:///[^\n]*\n)*(?:domain|import|type|predicate|action|task|manager|planner|robot"
@@ -469,6 +470,8 @@ class _Builder(Transformer):
         for keyword in ("model", "template"):
             if keyword in found:
                 fields[keyword] = found[keyword].value
+        if "template" in found:
+            self._check_template(found["template"])
         if "tasks" in allowed:
             fields["tasks"] = tuple(r for s in self._all(body, "tasks") for r in s.value)
         if "can" in allowed:
@@ -476,6 +479,19 @@ class _Builder(Transformer):
         if "limit" in allowed:
             fields["limits"] = dict(s.value for s in self._all(body, "limit"))
         return fields
+
+    def _check_template(self, statement: _Statement) -> None:
+        """Report a template name that could reach outside the templates folder (TN005)."""
+        name = str(statement.value)
+        if (problem := template_name_problem(name)) is not None:
+            self.diagnostics.append(
+                Diagnostic(
+                    "TN005",
+                    f"template `{printable(name)}` {problem}",
+                    self._span(*statement.span_items),
+                    help="name a file inside the templates folder, e.g. `manager.j2` or `prompts/manager.j2`",
+                )
+            )
 
     def manager_decl(
         self, docs: str | None, tasks: tuple[ir.NameRef, ...], body: tuple[_Statement, ...] | None
