@@ -3,7 +3,7 @@
 `OpenAIStub(script)` listens on 127.0.0.1 on a free port and answers each
 `POST /v1/chat/completions` with the next `Step` of its script (then `default`), or with what
 `respond(body)` returns for the request's JSON body, where it returns a `Step`. It records
-every request (headers and JSON body) and the most requests it held at once.
+every request (path, query, headers and JSON body) and the most requests it held at once.
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ USAGE = {"prompt_tokens": 11, "completion_tokens": 7, "total_tokens": 18}
 class Step:
     """One scripted answer: a chat completion with `content`, else `body` as it is, after `delay` s.
 
-    `hangup` closes the connection without answering.
+    `hangup` closes the connection without answering; `trickle` sends the body one byte every
+    `trickle` s (the headers at once), as a server that never quite stops answering.
     """
 
     status: int = 200
@@ -33,6 +34,7 @@ class Step:
     headers: dict[str, str] = field(default_factory=dict)
     delay: float = 0.0
     hangup: bool = False
+    trickle: float = 0.0
     finish_reason: str = "stop"
 
 
@@ -49,6 +51,7 @@ class Received:
     path: str
     headers: dict[str, str]
     body: Any
+    query: str = ""
 
 
 class _Server(ThreadingHTTPServer):
@@ -90,13 +93,13 @@ class OpenAIStub:
         self._server.shutdown()
         self._server.server_close()
 
-    def _take(self, path: str, headers: dict[str, str], raw: bytes) -> tuple[Step, Any]:
+    def _take(self, path: str, query: str, headers: dict[str, str], raw: bytes) -> tuple[Step, Any]:
         try:
             body = json.loads(raw)
         except ValueError:
             body = raw.decode("utf-8", "replace")
         with self._lock:
-            self.requests.append(Received(path, headers, body))
+            self.requests.append(Received(path, headers, body, query))
             self.in_flight += 1
             self.max_in_flight = max(self.max_in_flight, self.in_flight)
             answer = self.respond(body) if self.respond else None
@@ -139,10 +142,11 @@ class OpenAIStub:
             def do_POST(self) -> None:
                 raw = self.rfile.read(int(self.headers.get("Content-Length") or 0))
                 headers = {k.lower(): v for k, v in self.headers.items()}
-                if self.path != "/v1/chat/completions":
-                    self._send(404, json.dumps({"error": {"message": f"no route {self.path}"}}), {})
+                path, _, query = self.path.partition("?")
+                if path != "/v1/chat/completions":
+                    self._send(404, json.dumps({"error": {"message": f"no route {path}"}}), {})
                     return
-                step, request = stub._take(self.path, headers, raw)
+                step, request = stub._take(path, query, headers, raw)
                 try:
                     if step.delay and stub._stopping.wait(step.delay):
                         return
@@ -153,11 +157,11 @@ class OpenAIStub:
                     if step.content is not None:
                         model = request.get("model", "stub") if isinstance(request, dict) else "stub"
                         body = stub._completion(step, model)
-                    self._send(step.status, body or "", step.headers)
+                    self._send(step.status, body or "", step.headers, step.trickle)
                 finally:
                     stub._done()
 
-            def _send(self, status: int, body: str, headers: dict[str, str]) -> None:
+            def _send(self, status: int, body: str, headers: dict[str, str], trickle: float = 0.0) -> None:
                 data = body.encode("utf-8")
                 self.send_response(status)
                 self.send_header("Content-Type", "application/json")
@@ -165,7 +169,14 @@ class OpenAIStub:
                 for name, value in headers.items():
                     self.send_header(name, value)
                 self.end_headers()
-                self.wfile.write(data)
+                if not trickle:
+                    self.wfile.write(data)
+                    return
+                for index in range(len(data)):
+                    self.wfile.write(data[index : index + 1])
+                    self.wfile.flush()
+                    if stub._stopping.wait(trickle):
+                        return
 
         return Handler
 

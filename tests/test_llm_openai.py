@@ -302,7 +302,7 @@ def test_a_slow_server_times_out_after_retries():
         error = failure(chat(stub.base_url, timeout=0.2, retries=1), LLMTimeout)
         elapsed = time.perf_counter() - started
     assert len(stub.requests) == 2 and elapsed < 1.0
-    assert "no answer within 0.2 s" in str(error) and stub.base_url in str(error)
+    assert "no complete reply within 0.2 s" in str(error) and stub.base_url in str(error)
 
 
 def test_a_timeout_is_retried():

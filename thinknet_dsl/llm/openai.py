@@ -6,7 +6,15 @@ One protocol serves OpenAI, Ollama, vLLM, llama.cpp's server and LM Studio: `POS
 failures (429, 500, 502, 503, 504, timeouts, connection errors) are retried with exponential
 backoff and jitter, honouring `Retry-After` on 429 and 503; a semaphore caps requests in flight.
 
-The API key is sent as a bearer token and kept out of every message, repr, log and reply.
+`timeout` bounds each attempt whole, from connecting to the body's last byte, so one call takes
+at most `(retries + 1) * timeout + retries * max_wait` seconds (plus the wait for a free slot
+under `concurrency`), and a run of N calls at most N times that. The body is read up to
+`TNETC_MAX_FILE_BYTES` (8 MiB by default) and parsed with `fileio.load_json`'s bounds.
+
+Everything the server sends is untrusted: each of its strings (the reply, a refusal, `id`,
+`model`, an error body) and every transport error message is scrubbed of the API key, of a
+password in the base URL and of anything shaped like a credential before it leaves this module,
+so no message, log line, run file or cache entry can carry one. The key is sent as a bearer token.
 """
 
 from __future__ import annotations
@@ -21,11 +29,12 @@ import time
 from dataclasses import asdict
 from datetime import UTC, datetime
 from typing import Any
-from urllib.parse import urlsplit
+from urllib.parse import SplitResult, unquote, urlsplit, urlunsplit
 
 import httpx
 from tenacity import AsyncRetrying, RetryCallState, retry_if_exception_type, stop_after_attempt
 
+from thinknet_dsl.fileio import JSONLimitError, load_json, max_file_bytes
 from thinknet_dsl.llm.base import (
     LLMBadResponse,
     LLMConfigError,
@@ -163,12 +172,79 @@ def _count(value: Any) -> int:
     return value if isinstance(value, int) and not isinstance(value, bool) else 0
 
 
-def _display_url(url: str) -> str:
-    """`url` without user info or query, safe to show."""
-    parts = urlsplit(url)
+def _display_url(parts: SplitResult) -> str:
+    """The URL without user info, query or a trailing slash, safe to show."""
     host = parts.hostname or ""
     netloc = f"{host}:{parts.port}" if parts.port else host
-    return f"{parts.scheme}://{netloc}{parts.path}"
+    return f"{parts.scheme}://{netloc}{parts.path.rstrip('/')}"
+
+
+def _base_parts(base: str) -> SplitResult:
+    """The parts of `base`; anything but an http(s) URL with a host (and a valid port) is an `LLMConfigError`."""
+    parts = urlsplit(base)
+    try:
+        parts.port  # noqa: B018  (raises ValueError on a port that is not a number from 0 to 65535)
+        valid = parts.scheme in ("http", "https") and bool(parts.hostname)
+    except ValueError:
+        valid = False
+    if not valid:
+        shown = base if "@" not in base else f"{parts.scheme}://…@{base.rpartition('@')[2]}"
+        raise LLMConfigError(
+            f"base URL `{shown}` is not an http(s) URL: pass e.g. --base-url http://localhost:11434/v1 "
+            f"or set {BASE_URL_ENV}"
+        )
+    return parts
+
+
+def _completions_url(parts: SplitResult) -> str:
+    """`…/chat/completions` under the base URL's path, its query (e.g. `?api-version=…`) kept, its
+    user info left out (it goes as basic auth, so that no URL logged by httpx carries a password)."""
+    netloc = parts.netloc.rpartition("@")[2]
+    path = parts.path.rstrip("/") + "/chat/completions"
+    return urlunsplit(parts._replace(netloc=netloc, path=path, fragment=""))
+
+
+#: Text shaped like a credential: an authorization header's value, a bearer token (one with a
+#: digit, so that prose such as "the bearer of" is left alone), an API key of a known form (OpenAI
+#: and Anthropic `sk-…`, GitHub, Slack, Google), a password in a URL.
+_CREDENTIAL = re.compile(
+    r"(?i:(authorization\s*[:=]\s*)(?:bearer|basic|digest|token)\s+)\S+"
+    r"|(?i:(authorization\s*[:=]\s*|bearer\s+))(?=[\w.~+/=-]*\d)[\w.~+/=-]{8,}"
+    r"|\bsk-[A-Za-z0-9_-]{16,}"
+    r"|\b(?:gh[pousr]_|github_pat_)[A-Za-z0-9_]{20,}"
+    r"|\bxox[abprs]-[A-Za-z0-9-]{10,}"
+    r"|\bAIza[A-Za-z0-9_-]{30,}"
+    r"|(?<=://)[^\s/@:]+:[^\s/@]+(?=@)"
+)
+
+
+def _mask(match: re.Match[str]) -> str:
+    return f"{match.group(1) or match.group(2) or ''}***"
+
+
+class _Scrubber:
+    """Removes secrets (exact values) and anything shaped like a credential from text; never shows them."""
+
+    def __init__(self, *secrets: str | None) -> None:
+        self._secrets = sorted({s for s in secrets if s}, key=len, reverse=True)
+
+    def __repr__(self) -> str:
+        return "_Scrubber(***)"
+
+    def __call__(self, text: str) -> str:
+        for secret in self._secrets:
+            text = text.replace(secret, "***")
+        return _CREDENTIAL.sub(_mask, text)
+
+    def tree(self, value: Any) -> Any:
+        """Parsed JSON (nested at most `load_json`'s depth) with every string, keys included, scrubbed."""
+        if isinstance(value, str):
+            return self(value)
+        if isinstance(value, list):
+            return [self.tree(item) for item in value]
+        if isinstance(value, dict):
+            return {self(key): self.tree(item) for key, item in value.items()}
+        return value
 
 
 class _Secret:
@@ -200,8 +276,9 @@ class OpenAIChat:
     `base_url` defaults to `$TNETC_LLM_BASE_URL`, else OpenAI's; the key comes from `api_key`,
     `$TNETC_LLM_API_KEY` or `$OPENAI_API_KEY` and is required only for OpenAI's own URL.
     `response_format` is `json_schema` (strict by default), `json_object` (`json_mode=True`) or
-    `none`. `timeout` bounds each read, `connect_timeout` each connection; `retries` extra
-    attempts wait `backoff` × 2ⁿ plus jitter, or what `Retry-After` says, at most `max_wait` s.
+    `none`. `timeout` bounds each attempt, connect to last byte, `connect_timeout` its connection;
+    `retries` extra attempts wait `backoff` × 2ⁿ plus jitter, or what `Retry-After` says, at most
+    `max_wait` s (so a call takes at most `(retries + 1) * timeout + retries * max_wait` s).
     """
 
     def __init__(
@@ -232,29 +309,26 @@ class OpenAIChat:
             )
         if concurrency < 1 or retries < 0 or timeout <= 0 or connect_timeout <= 0:
             raise LLMConfigError("concurrency must be at least 1, retries at least 0 and timeouts positive")
-        base = (base_url or os.environ.get(BASE_URL_ENV) or DEFAULT_BASE_URL).strip().rstrip("/")
-        if urlsplit(base).scheme not in ("http", "https") or not urlsplit(base).hostname:
-            shown = base if "@" not in base else _display_url(base)
-            raise LLMConfigError(
-                f"base URL `{shown}` is not an http(s) URL: pass e.g. --base-url http://localhost:11434/v1 "
-                f"or set {BASE_URL_ENV}"
-            )
+        parts = _base_parts((base_url or os.environ.get(BASE_URL_ENV) or DEFAULT_BASE_URL).strip())
         key = api_key or next((os.environ[name] for name in KEY_ENVS if os.environ.get(name)), None)
-        if key is None and base == DEFAULT_BASE_URL:
+        if key is None and _display_url(parts) == DEFAULT_BASE_URL:
             raise LLMConfigError(
                 f"{DEFAULT_BASE_URL} needs an API key: set {KEY_ENVS[0]} or {KEY_ENVS[1]} "
                 f"(a local server such as Ollama needs none: pass its --base-url)"
             )
         self.model = model.strip()
         self.name = f"openai:{self.model}"
-        self.base_url = _display_url(base)
+        self.base_url = _display_url(parts)
         self.endpoint = f"{self.base_url}/chat/completions"
         self.response_format, self.strict = response_format, strict
         self.timeout, self.connect_timeout = timeout, connect_timeout
         self.retries, self.backoff, self.max_wait = retries, backoff, max_wait
         self.concurrency = concurrency
-        self._url = f"{base}/chat/completions"
+        self._url = _completions_url(parts)
         self._key = _Secret(key) if key else None
+        user, password = unquote(parts.username or ""), unquote(parts.password or "")
+        self._auth = httpx.BasicAuth(user, password) if user or password else None  # as httpx does with a URL's
+        self._scrub = _Scrubber(key, password, parts.password)
         # made now, not at the first call, which would wait 100-300 ms more: an httpx client's TLS
         # set-up, and anyio's asyncio backend, which httpcore loads at its first request
         import anyio._backends._asyncio  # noqa: F401
@@ -281,7 +355,7 @@ class OpenAIChat:
             "backoff": self.backoff,
             "max_wait": self.max_wait,
             "concurrency": self.concurrency,
-            "auth": "bearer" if self._key else "none",
+            "auth": "basic" if self._auth else "bearer" if self._key else "none",
         }
 
     async def complete(self, request: Request) -> Reply:
@@ -301,12 +375,12 @@ class OpenAIChat:
                 async for attempt in retrying:
                     with attempt:
                         attempts = attempt.retry_state.attempt_number
-                        response = await self._post(client, payload, request, attempts)
+                        answer = await self._post(client, payload, request, attempts)
             except _Transient as failure:
                 tries = f"{attempts} attempt{'s' if attempts > 1 else ''}"
                 message = f"{self.endpoint}: {failure.reason} (gave up after {tries}); {failure.advice}"
                 raise failure.kind(message) from None
-        return self._reply(response, time.perf_counter() - started, attempts)
+        return self._reply(answer, time.perf_counter() - started, attempts)
 
     async def aclose(self) -> None:
         if self._client is not None:
@@ -331,16 +405,14 @@ class OpenAIChat:
 
     def _new_client(self) -> httpx.AsyncClient:
         headers = {"Authorization": f"Bearer {self._key.reveal()}"} if self._key else {}
-        return httpx.AsyncClient(headers=headers, timeout=httpx.Timeout(self.timeout, connect=self.connect_timeout))
+        timeout = httpx.Timeout(self.timeout, connect=self.connect_timeout)
+        return httpx.AsyncClient(headers=headers, auth=self._auth, timeout=timeout)
 
     def _session(self) -> tuple[httpx.AsyncClient, asyncio.Semaphore]:
         """The client and the cap on concurrent requests; made anew after `aclose`."""
         if self._client is None or self._semaphore is None:
             self._client, self._semaphore = self._new_client(), asyncio.Semaphore(self.concurrency)
         return self._client, self._semaphore
-
-    def _scrub(self, text: str) -> str:
-        return text.replace(self._key.reveal(), "***") if self._key else text
 
     def _wait(self, state: RetryCallState) -> float:
         failure = state.outcome.exception() if state.outcome else None
@@ -356,24 +428,32 @@ class OpenAIChat:
 
         return before_sleep
 
-    async def _post(self, client: httpx.AsyncClient, payload: dict, request: Request, attempt: int) -> httpx.Response:
+    async def _post(
+        self, client: httpx.AsyncClient, payload: dict, request: Request, attempt: int
+    ) -> tuple[int, bytes]:
+        """One attempt, all of it within `timeout` s: the status and the body of a response under 400."""
         started = time.perf_counter()
         try:
-            response = await client.post(self._url, json=payload)
+            async with asyncio.timeout(self.timeout), client.stream("POST", self._url, json=payload) as response:
+                status, retry_after = response.status_code, response.headers.get("retry-after")
+                body = await self._read(response)
+        except (TimeoutError, httpx.ReadTimeout, httpx.WriteTimeout, httpx.PoolTimeout):
+            raise _Transient(
+                LLMTimeout,
+                f"no complete reply within {self.timeout:g} s",
+                "raise the timeout (--timeout) or use a smaller or faster model",
+            ) from None
         except httpx.ConnectTimeout:
             raise _Transient(
-                LLMTimeout, f"no connection within {self.connect_timeout} s", "check the server is up and reachable"
-            ) from None
-        except httpx.TimeoutException:
-            raise _Transient(
-                LLMTimeout, f"no answer within {self.timeout} s", "raise the timeout or use a smaller or faster model"
+                LLMTimeout, f"no connection within {self.connect_timeout:g} s", "check the server is up and reachable"
             ) from None
         except httpx.RequestError as error:
-            reason = f"cannot reach the server ({type(error).__name__}: {self._scrub(str(error)) or 'no detail'})"
+            shown = self._scrub(str(error).replace(self._url, self.endpoint)) or "no detail"
             raise _Transient(
-                LLMUnavailable, reason, f"is the server running? check --base-url or {BASE_URL_ENV}"
+                LLMUnavailable,
+                f"cannot reach the server ({type(error).__name__}: {shown})",
+                f"is the server running? check --base-url or {BASE_URL_ENV}",
             ) from None
-        status = response.status_code
         log.debug(
             "%s node %r attempt %d: HTTP %d in %.3f s",
             self.endpoint,
@@ -383,10 +463,10 @@ class OpenAIChat:
             time.perf_counter() - started,
         )
         if status < 400:
-            return response
-        detail = self._server_message(response)
+            return status, body
+        detail = self._server_message(body)
         if status in _RETRIED:
-            wait = retry_after_seconds(response.headers.get("retry-after")) if status in _HONOUR_RETRY_AFTER else None
+            wait = retry_after_seconds(retry_after) if status in _HONOUR_RETRY_AFTER else None
             if status == 429:
                 raise _Transient(
                     LLMRateLimited, f"HTTP 429 Too Many Requests{detail}", "lower the concurrency or wait", wait
@@ -406,22 +486,43 @@ class OpenAIChat:
             f"response format `{self.response_format}`, try another (json_schema, json_object or none)"
         )
 
-    def _server_message(self, response: httpx.Response) -> str:
-        """`: <the server's error message>` from an error response, or empty."""
+    async def _read(self, response: httpx.Response) -> bytes:
+        """The body, decoded from its content encoding; one over `max_file_bytes()` is an `LLMBadResponse`."""
+        limit = max_file_bytes()
+        body = bytearray()
+        async for chunk in response.aiter_bytes():
+            body += chunk
+            if len(body) > limit:
+                raise LLMBadResponse(
+                    f"{self.endpoint} (HTTP {response.status_code}) answered more than {limit:,} bytes; "
+                    f"set TNETC_MAX_FILE_BYTES to raise the limit"
+                )
+        return bytes(body)
+
+    def _text(self, body: bytes) -> str:
+        """The body as scrubbed text, to quote."""
+        return self._scrub(body.decode("utf-8", "replace"))
+
+    def _server_message(self, body: bytes) -> str:
+        """`: <the server's error message>` from an error response's body, or empty."""
         try:
-            error = response.json().get("error")
+            error = load_json(body).get("error")
             text = error.get("message") if isinstance(error, dict) else error
         except (ValueError, AttributeError):
-            text = response.text
-        return f": {excerpt(self._scrub(str(text)), 200)}" if text and str(text).strip() else ""
+            text = body.decode("utf-8", "replace")
+        text = self._scrub(str(text)) if text else ""
+        return f": {excerpt(text, 200)}" if text.strip() else ""
 
-    def _reply(self, response: httpx.Response, latency: float, attempts: int) -> Reply:
-        where = f"{self.endpoint} (HTTP {response.status_code})"
+    def _reply(self, answer: tuple[int, bytes], latency: float, attempts: int) -> Reply:
+        status, data = answer
+        where = f"{self.endpoint} (HTTP {status})"
         try:
-            body = response.json()
+            body = self._scrub.tree(load_json(data))
+        except JSONLimitError as error:
+            raise LLMBadResponse(f"{where} answered JSON beyond tnetc's bounds: {error}") from None
         except ValueError:
             raise LLMBadResponse(
-                f"{where} answered with a body that is not JSON: {excerpt(self._scrub(response.text))!r}; "
+                f"{where} answered with a body that is not JSON: {excerpt(self._text(data))!r}; "
                 f"is the base URL an OpenAI-compatible API (it usually ends in /v1)?"
             ) from None
         try:
@@ -430,7 +531,7 @@ class OpenAIChat:
         except (KeyError, IndexError, TypeError):
             raise LLMBadResponse(
                 f"{where} answered JSON that is not a chat completion (no `choices[0].message`): "
-                f"{excerpt(self._scrub(response.text))!r}; is the base URL an OpenAI-compatible API?"
+                f"{excerpt(self._text(data))!r}; is the base URL an OpenAI-compatible API?"
             ) from None
         content = message.get("content") if isinstance(message, dict) else None
         if not isinstance(content, str):
@@ -445,9 +546,10 @@ class OpenAIChat:
             "endpoint": self.endpoint,
             "attempts": attempts,
         }
+        model = body.get("model")
         return Reply(
             text=content,
-            model=str(body.get("model") or self.model),
+            model=model if isinstance(model, str) and model else self.model,
             usage=Usage(_count(usage.get("prompt_tokens")), _count(usage.get("completion_tokens"))),
             latency_s=latency,
             meta={k: v for k, v in meta.items() if v is not None},

@@ -3,6 +3,11 @@
 Markdown fences and prose around the JSON are cut away; invalid JSON (trailing commas, single
 quotes, Python literals, comments, unquoted keys) and JSON cut off mid-way are repaired by the
 `json-repair` library. A reply with no JSON object or array is a `ReplyParseError`.
+
+Replies come from a server, or from files someone else wrote: the JSON is read with
+`fileio.load_json`'s bounds (nesting, integer digits, size; lone surrogates mended), so no reply
+makes a later reader recurse without bound; json-repair, whose time grows faster than its input,
+gets at most `MAX_REPAIR_CHARS` characters, and what it makes must pass the same bounds.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from typing import Any
 
 import json_repair
 
+from thinknet_dsl.fileio import load_json
 from thinknet_dsl.llm.base import excerpt
 
 _FENCE = re.compile(r"```[ \t]*([A-Za-z0-9_+-]*)[^\n`{\[]*\n?(.*?)(?:```|\Z)", re.DOTALL)
@@ -25,6 +31,11 @@ _REPAIRS = (
     (re.compile(r"(?:^|[\s,{\[])//|/\*"), "comments"),
     (re.compile(r"[{,]\s*[A-Za-z_][\w-]*\s*:"), "unquoted keys"),
 )
+
+
+#: The longest invalid JSON handed to json-repair, whose worst inputs take about 10-50 µs a character
+#: here, more than linear beyond (1 MB: 45 s).
+MAX_REPAIR_CHARS = 65_536
 
 
 class ReplyParseError(ValueError):
@@ -63,13 +74,26 @@ def _unfence(text: str) -> tuple[str, str, str, list[str]]:
     return "", text, "", []
 
 
-def _repair(candidate: str, truncated: bool, error: json.JSONDecodeError) -> tuple[Any, list[str]]:
-    """`candidate`, which failed to parse with `error`, repaired; and what was fixed."""
+def _repair(candidate: str, truncated: bool, error: ValueError) -> tuple[Any, list[str]]:
+    """`candidate`, which failed to load with `error`, repaired; and what was fixed."""
+    if not isinstance(error, json.JSONDecodeError):
+        raise ReplyParseError(f"the reply's JSON is beyond a bound: {error}")
     if truncated:
-        return json_repair.loads(candidate), ["the reply was cut off; the JSON was closed"]
-    found = [label for pattern, label in _REPAIRS if pattern.search(candidate)]
-    detail = ", ".join(found) or f"{error.msg} at line {error.lineno} column {error.colno}"
-    return json_repair.loads(candidate), [f"repaired invalid JSON ({detail})"]
+        detail, fixed = "it is cut off", "the reply was cut off; the JSON was closed"
+    else:
+        found = [label for pattern, label in _REPAIRS if pattern.search(candidate)]
+        detail = ", ".join(found) or f"{error.msg} at line {error.lineno} column {error.colno}"
+        fixed = f"repaired invalid JSON ({detail})"
+    if len(candidate) > MAX_REPAIR_CHARS:
+        raise ReplyParseError(
+            f"the reply's JSON is invalid ({detail}) and too long to repair: "
+            f"{len(candidate):,} characters (at most {MAX_REPAIR_CHARS:,})"
+        )
+    try:
+        # load_json(dumps(...)): what json-repair made passes the same bounds as valid JSON
+        return load_json(json.dumps(json_repair.loads(candidate))), [fixed]
+    except (ValueError, RecursionError) as failure:
+        raise ReplyParseError(f"the reply's JSON is invalid ({detail}) and cannot be repaired: {failure}") from None
 
 
 def parse_reply(text: str) -> tuple[Any, list[str]]:
@@ -82,14 +106,14 @@ def parse_reply(text: str) -> tuple[Any, list[str]]:
     # A second opening bracket is a candidate only after the first's value ends ("Plan [v2]: {...}").
     ends = {start: _value_end(body, start) for start in starts}
     candidates = [s for s in starts if s == starts[0] or (ends[starts[0]] or len(body)) <= s]
-    decoder = json.JSONDecoder()
     repaired: list[str] = []
-    errors: dict[int, json.JSONDecodeError] = {}
+    errors: dict[int, ValueError] = {}
     for start in candidates:
+        end = ends[start]
         try:
-            value, end = decoder.raw_decode(body, start)
+            value = load_json(body[start:end])  # to the end of the text if the value is not closed
             break
-        except json.JSONDecodeError as error:
+        except ValueError as error:  # invalid JSON, or beyond a bound
             errors[start] = error
     else:
         start = max(candidates, key=lambda s: (ends[s] or len(body)) - s)

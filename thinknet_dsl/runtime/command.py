@@ -108,7 +108,12 @@ repair_plan_option = click.option(
 )
 @click.option("--base-url", default=None, help="The server's base URL (default: $TNETC_LLM_BASE_URL or OpenAI).")
 @click.option("--json-mode", is_flag=True, help="Ask for plain JSON instead of a strict JSON Schema.")
-@click.option("--timeout", type=click.FloatRange(min=0, min_open=True), default=None, help="Seconds per LLM call.")
+@click.option(
+    "--timeout",
+    type=click.FloatRange(min=0, min_open=True),
+    default=None,
+    help="Seconds an LLM request may take, connecting to last byte (default 60; a timed-out one is retried).",
+)
 @max_depth_option
 @max_calls_option
 @click.option("--max-tokens", type=click.IntRange(min=1), default=None, help="Tokens for the whole run.")
@@ -129,7 +134,11 @@ repair_plan_option = click.option(
     show_default=True,
     help="The run file: every prompt, reply, finding and the tree.",
 )
-@click.option("--resume", is_flag=True, help="Continue the run in --out without repeating a finished call.")
+@click.option(
+    "--resume",
+    is_flag=True,
+    help="Continue the run in --out without repeating a finished call; its failed nodes are tried again.",
+)
 @click.option("--show", type=click.Choice(["tree", "sequence", "json"]), default="tree", show_default=True)
 @with_cache_options
 def plan(
@@ -164,6 +173,8 @@ def plan(
     kb = _usable(file, cache_dir, no_cache, "Nothing was planned.", problem=problem).kb
     try:
         run = Run.load(out) if resume else start_run(kb, problem, spec)
+        if resume:
+            run.reopen()
         options = {"base_url": base_url, "json_mode": json_mode or None, "timeout": timeout}
         llm = create_llm(spec, kb=kb, problem=problem, templates=templates, **options)
         planners = planner_llms(kb, spec, **options)
