@@ -88,7 +88,11 @@ def test_junit_xml_is_written_for_ci(run, tmp_path: Path, suite: Path) -> None:
     assert set(cases) == {"passing", "needs_review", "failing"}
     assert cases["failing"].find("failure") is not None and cases["needs_review"].find("skipped") is not None
     assert root.get("failures") == "1" and root.get("skipped") == "1"
-    assert run(str(suite), "--junit", str(tmp_path / "no" / "dir.xml")).exit_code == 2
+    assert run(str(suite), "--junit", str(tmp_path / "new" / "dir.xml")).exit_code == 1  # the folder is made
+    assert ET.parse(tmp_path / "new" / "dir.xml").getroot().get("failures") == "1"
+    unwritable = run(str(suite), "--junit", str(out / "dir.xml"))  # under a file: refused before any test runs
+    assert unwritable.exit_code == 2 and f"cannot write `{out / 'dir.xml'}`" in unwritable.stderr
+    assert "test(s)" not in unwritable.output
 
 
 def test_a_replayed_run_is_tested_against_its_tree(run, tmp_path: Path, suite: Path) -> None:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import click
@@ -111,15 +111,35 @@ def stdout_or_file(what: str) -> Callable:
     )
 
 
+def check_outputs(files: Iterable[Path | None] = (), folders: Iterable[Path | None] = ()) -> None:
+    """Before any work: exit with a usage error naming the first output (a file, or a folder) that
+    could not be written where it is asked (a symlink, FIFO or device there, a file above it)."""
+    from thinknet_dsl import output
+
+    for check, paths in ((output.check_file, files), (output.check_folder, folders)):
+        for path in filter(None, paths):
+            try:
+                check(path)
+            except OSError as error:
+                _fail(output.cannot_write(path, error))
+
+
+def write_output(path: Path, data: str | bytes) -> None:
+    """Write an output file whole (`output.write_file`); a failed write is a usage error."""
+    from thinknet_dsl import output
+
+    try:
+        output.write_file(path, data)
+    except OSError as error:
+        _fail(output.cannot_write(path, error))
+
+
 def _emit_text(text: str, out: Path | None) -> None:
     """Print `text`, or write it to `out`; a failed write is a usage error."""
     if out is None:
         click.echo(text, nl=False)
-        return
-    try:
-        out.write_text(text, encoding="utf-8")
-    except OSError as error:
-        _fail(f"cannot write `{out}`: {error.strerror or error}")
+    else:
+        write_output(out, text)
 
 
 def _cache_dir(cache_dir: Path | None, no_cache: bool) -> Path | None:
@@ -196,8 +216,9 @@ def _emit_schema(kb, out: Path, problem: str | None, templates: Path | None) -> 
 
 
 def _write_json(path: Path, data: object) -> list[Path]:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    from thinknet_dsl.output import write_file
+
+    write_file(path, json.dumps(data, indent=2, ensure_ascii=False) + "\n")
     return [path]
 
 
@@ -284,7 +305,9 @@ def compile_command(
         if target not in TARGETS:
             hint = did_you_mean(target, TARGETS)
             _fail(f"unknown target `{target}`" + (f"; {hint}" if hint else f" (choose from {', '.join(TARGETS)})"))
+    check_outputs(folders=[out])
     compilation = _usable(file, cache_dir, no_cache, "Nothing was written.", problem=problem)
+    from thinknet_dsl import output
     from thinknet_dsl.backends.errors import BackendError
 
     written: list[Path] = []
@@ -294,7 +317,7 @@ def compile_command(
         except BackendError as error:
             _fail(str(error), EXIT_FINDINGS)
         except OSError as error:
-            _fail(f"cannot write to `{out}`: {error.strerror or error}")
+            _fail(output.cannot_write(error.filename or out, error))
     warnings = len(compilation.diagnostics)
     note = f" ({warnings} warning(s): run `tnetc check {file}`)" if warnings else ""
     click.echo(f"Wrote {len(written)} file(s) to {out}{note}.", err=True)
@@ -310,16 +333,13 @@ def import_command(source: Path, out: Path) -> None:
     from thinknet_dsl.backends.thinknet_kb import read_kb_json
     from thinknet_dsl.syntax.format import format_module
 
+    check_outputs([out])
     module, diagnostics = read_kb_json(source)
     _echo_diagnostics(diagnostics)
     if module is None or has_errors(diagnostics):
         click.echo(f"Could not import `{source}`; nothing was written.", err=True)
         sys.exit(EXIT_USAGE if _is_io_failure(diagnostics) else EXIT_FINDINGS)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(format_module(module), encoding="utf-8")
-    except OSError as error:
-        _fail(f"cannot write `{out}`: {error.strerror or error}")
+    write_output(out, format_module(module))
     click.echo(f"Wrote {out}: {len(module.declarations)} declaration(s).", err=True)
 
 
@@ -408,6 +428,7 @@ def solve_command(
     no_cache: bool,
 ) -> None:
     """Find a reference plan for a problem of FILE with a symbolic planner, in the paper's output format."""
+    check_outputs([out])
     kb = _usable(file, cache_dir, no_cache, "Nothing was solved.", problem=problem).kb
     try:
         from thinknet_dsl.backends.planning.solve import PlannerChoiceError, PlanningError, solve

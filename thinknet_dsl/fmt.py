@@ -7,6 +7,7 @@ has syntax errors, 2 a usage or I/O problem.
 from __future__ import annotations
 
 import difflib
+import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -15,6 +16,8 @@ import click
 
 from thinknet_dsl import render
 from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE
+from thinknet_dsl.fileio import read_text
+from thinknet_dsl.output import write_file
 from thinknet_dsl.syntax.format import FormatError, format_source
 
 STDIN = "-"
@@ -39,6 +42,20 @@ def unified_diff(before: str, after: str, name: str) -> str:
 def _report(error: FormatError, text: str, name: str) -> None:
     source = text.splitlines()
     click.echo(render.text(error.diagnostics, lambda path: source if path == name else None), err=True, nl=False)
+
+
+def _rewrite(path: Path, text: str) -> str | None:
+    """Rewrite `path` with `text` in place (whole, keeping its permissions); why not, if it was not.
+
+    A symbolic link is not followed: the file it points to may be anywhere (a repository can ship
+    the link), so it is left alone and named."""
+    if path.is_symlink():
+        return f"it is a symbolic link (to `{os.readlink(path)}`), which fmt does not follow: format that file instead"
+    try:
+        write_file(path, text)
+    except OSError as error:
+        return error.strerror or str(error)
+    return None
 
 
 def _plural(count: int, what: str) -> str:
@@ -76,7 +93,7 @@ def fmt(paths: tuple[Path, ...], check: bool, show_diff: bool) -> None:
     changed, unchanged, broken, unreadable = [], 0, 0, 0
     for path in tnet_files(paths):
         try:
-            text = path.read_text(encoding="utf-8")
+            text = read_text(path, encoding="utf-8")
             formatted = format_source(text, str(path))
         except FormatError as error:
             _report(error, text, str(path))
@@ -94,13 +111,10 @@ def fmt(paths: tuple[Path, ...], check: bool, show_diff: bool) -> None:
             click.echo(unified_diff(text, formatted, str(path)), nl=False)
         elif check:
             click.echo(f"would reformat {path}")
-        else:
-            try:
-                path.write_text(formatted, encoding="utf-8")
-            except OSError as error:
-                click.echo(f"error: cannot write {path}: {error.strerror or error}", err=True)
-                changed.pop()
-                unreadable += 1
+        elif why := _rewrite(path, formatted):
+            click.echo(f"error: cannot write {path}: {why}", err=True)
+            changed.pop()
+            unreadable += 1
     verb = "would be reformatted" if check or show_diff else "reformatted"
     parts = [f"{_plural(len(changed), 'file')} {verb}", f"{unchanged} unchanged"]
     parts += [f"{broken} with syntax errors left unchanged"] if broken else []

@@ -31,6 +31,7 @@ from thinknet_dsl.backends.schema import (
 )
 from thinknet_dsl.diagnostics import did_you_mean
 from thinknet_dsl.model import calls, ir, patterns
+from thinknet_dsl.output import make_folder, write_file
 
 TASK_TEMPLATE = "task.j2"
 MANAGER_TEMPLATE = "manager.j2"
@@ -379,24 +380,24 @@ class PromptEmitter:
 
     def emit_input(self, out: Path, task: str, input_json: str) -> Path:
         path = out / f"{task}.json"
-        path.write_text(input_json + "\n", encoding="utf-8")
+        write_file(path, input_json + "\n")
         return path
 
     def emit_prompt(self, out: Path, task: str, data: dict, input_json: str) -> Path:
         path = out / f"{task}.prompt.txt"
-        path.write_text(self.prompt(task, data=data, input_json=input_json), encoding="utf-8")
+        write_file(path, self.prompt(task, data=data, input_json=input_json))
         return path
 
     def emit_index(self, out: Path, entries: list[dict]) -> Path:
         path = out / "index.json"
         problem = self.problem.name if self.problem else None
         index = {"domain": self.kb.domain.name, "problem": problem, "tasks": entries}
-        path.write_text(json.dumps(index, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+        write_file(path, json.dumps(index, indent=2, ensure_ascii=False) + "\n")
         return path
 
     def emit(self, out: Path) -> list[Path]:
         """Write the input JSON and prompt of every task word, and `index.json`; return the paths."""
-        out.mkdir(parents=True, exist_ok=True)
+        make_folder(out)
         paths: list[Path] = []
         entries: list[dict] = []
         for task in self.kb.tasks:

@@ -14,6 +14,7 @@ from pathlib import Path
 from thinknet_dsl.backends.errors import BackendError
 from thinknet_dsl.diagnostics import did_you_mean
 from thinknet_dsl.model import ir, patterns
+from thinknet_dsl.output import make_folder, write_file
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 
@@ -145,7 +146,7 @@ class ReplySchemas:
 
     def emit_schema(self, out: Path, task: str) -> Path:
         path = out / f"{task}.schema.json"
-        path.write_text(json.dumps(self.schema(task), indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+        write_file(path, json.dumps(self.schema(task), indent=2, ensure_ascii=False) + "\n")
         return path
 
 
@@ -157,5 +158,5 @@ def reply_schema(kb: ir.KnowledgeBase, task: str, problem: str | None = None) ->
 def emit_schemas(kb: ir.KnowledgeBase, out: Path, problem: str | None = None) -> list[Path]:
     """Write `out/<Task>.schema.json` for every task word; return the paths written."""
     schemas = ReplySchemas(kb, problem)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     return [schemas.emit_schema(out, task) for task in kb.tasks]

@@ -34,10 +34,11 @@ import re
 from pathlib import Path
 from typing import Any
 
+from thinknet_dsl import jsonfile
 from thinknet_dsl.backends.errors import BackendError
 from thinknet_dsl.diagnostics import Diagnostic, Severity
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.resolve import decode, display_path, identifier
+from thinknet_dsl.model.resolve import display_path, identifier
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _DOTTED = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*")
@@ -55,6 +56,8 @@ _KINDS: dict[str, tuple[type, ...]] = {
 }
 #: The most words one exported sequence may have.
 MAX_WORDS = 10_000
+#: The deepest `List[List[...]]` an imported parameter type may be.
+MAX_LIST_NESTING = 16
 
 
 def import_kb(data: object, path: str) -> tuple[ir.Module, list[Diagnostic]]:
@@ -64,28 +67,29 @@ def import_kb(data: object, path: str) -> tuple[ir.Module, list[Diagnostic]]:
 
 
 def read_kb_json(path: Path) -> tuple[ir.Module | None, list[Diagnostic]]:
-    """Read and import a knowledge-base JSON file; unreadable or invalid JSON is located."""
+    """Read and import a knowledge-base JSON file (the bounded way: `jsonfile.read`); a file that
+    cannot be read, is not UTF-8 or not JSON, or exceeds a bound is a located diagnostic."""
     shown = display_path(path)
     try:
-        data = path.read_bytes()
-    except OSError as error:
-        return None, [Diagnostic("TN001", f"cannot read `{shown}`: {error.strerror or error}")]
-    text, problem = decode(data, shown)
-    if problem:
-        return None, [problem]
-    try:
-        parsed = json.loads(text)
-    except json.JSONDecodeError as error:
-        span = ir.Span(shown, error.lineno, error.colno, error.lineno, error.colno + 1)
-        return None, [
-            Diagnostic(
-                "TN007",
-                f"this is not valid JSON: {error.msg}",
-                span,
-                help="fix the JSON syntax (the paper's own example inputs often need this)",
-            )
-        ]
+        parsed = jsonfile.read(path)
+    except jsonfile.JSONFileError as error:
+        return None, [_unusable(error, shown)]
     return import_kb(parsed, shown)
+
+
+def _unusable(error: jsonfile.JSONFileError, shown: str) -> Diagnostic:
+    """The diagnostic for a file that cannot be imported at all, at the line and column at fault where known."""
+    if error.kind == "unreadable":
+        return Diagnostic("TN001", f"cannot read `{shown}`: {error.detail}")
+    if error.kind == "limit":  # no one place is at fault: no excerpt
+        return Diagnostic(
+            "TN007", f"`{shown}` {error.reason}", help="no knowledge base needs this: check where the file came from"
+        )
+    span = ir.Span(shown, error.line, error.column, error.line, error.column + 1)
+    if error.kind == "encoding":
+        return Diagnostic("TN001", "this file is not valid UTF-8 text", span, help="save the file with UTF-8 encoding")
+    help = "fix the JSON syntax (the paper's own example inputs often need this)"
+    return Diagnostic("TN007", f"this is not valid JSON: {error.detail}", span, help=help)
 
 
 def export_kb(kb: ir.KnowledgeBase) -> dict[str, Any]:
@@ -105,8 +109,9 @@ def export_kb(kb: ir.KnowledgeBase) -> dict[str, Any]:
 # ----------------------------------------------------------------------------- import
 
 
-def _key(where: str, key: str) -> str:
-    return f"{where}.{key}" if _NAME.fullmatch(key) else f"{where}[{json.dumps(key, ensure_ascii=False)}]"
+def _excerpt(text: str, limit: int = 60) -> str:
+    """`text`, cut to about `limit` characters for a message."""
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _describe(value: object) -> str:
@@ -116,7 +121,7 @@ def _describe(value: object) -> str:
     if isinstance(value, bool):
         return "a boolean"
     if isinstance(value, str):
-        return f"the string {json.dumps(value, ensure_ascii=False)}"
+        return f"the string {json.dumps(_excerpt(value), ensure_ascii=False)}"
     if isinstance(value, list):
         return "a list" if value else "an empty list"
     return "an object" if isinstance(value, dict) else "a number"
@@ -144,7 +149,7 @@ class _Importer:
 
     def field(self, parent: dict[str, Any], key: str, where: str, kind: str, optional: bool = False) -> Any:
         """`parent[key]` when it is `kind`; None (reported unless optional and absent) otherwise."""
-        at = _key(where, key)
+        at = jsonfile.member(where, key)
         if key not in parent:
             if not optional:
                 self.report(at, f"is missing; expected {kind}")
@@ -174,7 +179,7 @@ class _Importer:
             return ir.Module(path=self.path, declarations=tuple(declarations), span=self.span)
         entries: dict[str, dict[str, Any]] = {}
         for name, entry in data.items():
-            where = _key("$", name)
+            where = jsonfile.member("$", name)
             if not self.name(name, where):
                 continue
             if isinstance(entry, dict):
@@ -185,12 +190,12 @@ class _Importer:
         managed: list[str] = []
         groups: dict[str, list[str]] = {}
         for name, entry in entries.items():
-            where = _key("$", name)
+            where = jsonfile.member("$", name)
             declarations.append(self.word(name, where, entry, docs))
             if self.field(entry, "isPlanner", where, "true or false"):
                 managed.append(name)
             planner = self.field(entry, "planner", where, "a string or null", optional=True)
-            if planner is not None and self.name(planner, _key(where, "planner")):
+            if planner is not None and self.name(planner, jsonfile.member(where, "planner")):
                 groups.setdefault(planner, []).append(name)
         if managed:
             declarations.append(ir.Manager(tasks=self.refs(managed), span=self.span))
@@ -203,7 +208,7 @@ class _Importer:
     # ------------------------------------------------------------------ task words
     def word(self, name: str, where: str, entry: dict[str, Any], docs: dict[str, str | None]) -> ir.TaskWord:
         is_func = self.field(entry, "isFunc", where, "true or false")
-        rules_at = _key(where, "rules")
+        rules_at = jsonfile.member(where, "rules")
         rules = self.field(entry, "rules", where, "an object")
         doc, subtasks, descriptions, sequences = (
             self.rules(rules, rules_at, bool(is_func)) if rules is not None else _NO_RULES
@@ -216,7 +221,7 @@ class _Importer:
             return ir.Action(name=name, params=params, doc=doc, skill=self.skill(function, where), span=self.span)
         if function not in _NO_FUNCTION:
             self.report(
-                _key(where, "function"),
+                jsonfile.member(where, "function"),
                 "names a function, but the word is not executable (`isFunc` is false); it is dropped",
                 severity=Severity.WARNING,
             )
@@ -247,7 +252,7 @@ class _Importer:
         items = self.field(rules, key, where, "a list")
         if items is None:
             return None
-        at = _key(where, key)
+        at = jsonfile.member(where, key)
         return [item for index, item in enumerate(items) if self.name(item, f"{at}[{index}]")]
 
     def descriptions(self, rules: dict[str, Any], where: str, subtasks: list[str] | None) -> dict[str, str]:
@@ -255,7 +260,7 @@ class _Importer:
 
         Names are checked against `subtasks` unless those are unknown (None)."""
         found: dict[str, str] = {}
-        at = _key(where, "subtask_descriptions")
+        at = jsonfile.member(where, "subtask_descriptions")
         for index, item in enumerate(self.field(rules, "subtask_descriptions", where, "a list") or []):
             spot = f"{at}[{index}]"
             name, dash, text = item.partition("-") if isinstance(item, str) else ("", "", "")
@@ -271,7 +276,7 @@ class _Importer:
 
     def sequences(self, rules: dict[str, Any], where: str, optional: bool) -> tuple[ir.Pattern, ...]:
         patterns: list[ir.Pattern] = []
-        at = _key(where, "possible_subtask_sequences")
+        at = jsonfile.member(where, "possible_subtask_sequences")
         for index, item in enumerate(self.field(rules, "possible_subtask_sequences", where, "a list", optional) or []):
             spot = f"{at}[{index}]"
             if not isinstance(item, list) or not item:
@@ -293,14 +298,17 @@ class _Importer:
         if function in _NO_FUNCTION:
             return None
         if not _DOTTED.fullmatch(function):
-            self.report(_key(where, "function"), f"must be a skill name such as `arm.pick`, not {_describe(function)}")
+            self.report(
+                jsonfile.member(where, "function"),
+                f"must be a skill name such as `arm.pick`, not {_describe(function)}",
+            )
             return None
         return ir.SkillBinding(name=function, span=self.span)
 
     # ------------------------------------------------------------------ parameters
     def params(self, entry: dict[str, Any], where: str) -> tuple[ir.Param, ...]:
         params: list[ir.Param] = []
-        at = _key(where, "parameters")
+        at = jsonfile.member(where, "parameters")
         for index, item in enumerate(self.field(entry, "parameters", where, "a list") or []):
             spot = f"{at}[{index}]"
             if not isinstance(item, dict):
@@ -309,8 +317,8 @@ class _Importer:
             name = self.field(item, "name", spot, "a string")
             spelling = self.field(item, "type", spot, "a string")
             description = self.field(item, "description", spot, "a string")
-            if name is not None and self.name(name, _key(spot, "name")):
-                type_ = self.type(spelling, _key(spot, "type")) if spelling is not None else self.text()
+            if name is not None and self.name(name, jsonfile.member(spot, "name")):
+                type_ = self.type(spelling, jsonfile.member(spot, "type")) if spelling is not None else self.text()
                 params.append(ir.Param(name=name, type=type_, description=description or "", span=self.span))
         return tuple(params)
 
@@ -318,20 +326,30 @@ class _Importer:
         return ir.TypeRef(name="text", span=self.span)
 
     def type(self, spelling: str, where: str) -> ir.TypeRef:
-        """The `.tnet` type for a Python-style spelling such as `List[str]`; unknown ones become `text`."""
-        stripped = spelling.strip()
+        """The `.tnet` type for a Python-style spelling such as `List[str]`; unknown ones (inside
+        lists: the items) become `text`, as does a list nested deeper than `MAX_LIST_NESTING`."""
+        stripped, lists = spelling.strip(), 0
+        while (match := _LIST.fullmatch(stripped)) and lists <= MAX_LIST_NESTING:
+            stripped, lists = match.group(1).strip(), lists + 1
+        if lists > MAX_LIST_NESTING:
+            self.unknown_type(where, _excerpt(spelling.strip()), f"nests `List[...]` more than {MAX_LIST_NESTING} deep")
+            return self.text()
         if stripped in _TO_TNET:
-            return ir.TypeRef(name=_TO_TNET[stripped], span=self.span)
-        match = _LIST.fullmatch(stripped)
-        if match:
-            return ir.TypeRef(name="list", item=self.type(match.group(1), where), span=self.span)
+            type_ = ir.TypeRef(name=_TO_TNET[stripped], span=self.span)
+        else:
+            self.unknown_type(where, _excerpt(stripped), "has no .tnet equivalent")
+            type_ = self.text()
+        for _ in range(lists):
+            type_ = ir.TypeRef(name="list", item=type_, span=self.span)
+        return type_
+
+    def unknown_type(self, where: str, spelling: str, why: str) -> None:
         self.report(
             where,
-            f"has the type `{stripped}`, which has no .tnet equivalent; `text` is used",
+            f"has the type `{spelling}`, which {why}; `text` is used",
             help="use str, int, float, bool or List[...] of them",
             code="TN006",
         )
-        return self.text()
 
 
 # ----------------------------------------------------------------------------- export

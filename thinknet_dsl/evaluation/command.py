@@ -9,8 +9,8 @@ from pathlib import Path
 
 import click
 
-from thinknet_dsl.cli import PLANNERS_MISSING, _fail, _usable, with_cache_options
-from thinknet_dsl.runtime.command import max_calls_option, max_depth_option, repair_plan_option
+from thinknet_dsl.cli import PLANNERS_MISSING, _fail, _usable, check_outputs, with_cache_options, write_output
+from thinknet_dsl.runtime.command import max_calls_option, max_depth_option, repair_plan_option, save
 
 
 def _slug(text: str) -> str:
@@ -18,10 +18,15 @@ def _slug(text: str) -> str:
 
 
 def _folder(report: Path, file: Path, spec: str) -> Path:
-    """Where the pages, run files and pictures of one knowledge base and spec go (made if missing)."""
-    folder = report / _slug(file.stem) / _slug(spec)
-    folder.mkdir(parents=True, exist_ok=True)
-    return folder
+    """Where the pages, run files and pictures of one knowledge base and spec go (made if missing;
+    a link or a file in its place is a usage error)."""
+    from thinknet_dsl.output import cannot_write, make_folder
+
+    folder = report / _slug(file.stem)
+    try:
+        return make_folder(make_folder(folder) / _slug(spec))
+    except OSError as error:
+        _fail(cannot_write(error.filename or folder, error))
 
 
 async def _trials(kb, spec: str, problems: list[str], samples: int, base_url: str | None, **options):
@@ -114,6 +119,7 @@ def evaluate_command(
     from thinknet_dsl.llm import LLMError
     from thinknet_dsl.runtime import Limits
 
+    check_outputs([json_out, plot], [report])
     simulator = physics() if simulate else None
     if simulate and simulator is None:
         click.echo("The `sim` extra is not installed: plans are not simulated, so no plan success rate.", err=True)
@@ -138,21 +144,22 @@ def evaluate_command(
     table = markdown(evaluations)
     click.echo(table, nl=False)
     if json_out is not None:
-        json_out.write_text(json.dumps(as_json(evaluations), indent=1) + "\n", encoding="utf-8")
+        write_output(json_out, json.dumps(as_json(evaluations), indent=1) + "\n")
     if plot is not None:
         try:
-            draw(evaluations, str(plot))
+            write_output(plot, draw(evaluations, plot.suffix.lstrip(".").lower() or "png"))
         except ImportError:
             _fail("--plot needs matplotlib: pip install 'thinknet-dsl[eval]'")
+        except ValueError as error:  # a format matplotlib cannot write
+            _fail(f"--plot `{plot}`: {error}")
     if report is not None:
-        report.mkdir(parents=True, exist_ok=True)
-        (report / "report.md").write_text("# Evaluation\n\n" + table, encoding="utf-8")
+        write_output(report / "report.md", "# Evaluation\n\n" + table)
         for evaluation in evaluations:
             folder = _folder(report, Path(evaluation.file), evaluation.llm)
             for trial in evaluation.trials:
                 name = f"{trial.metrics.problem}-{trial.metrics.sample}"
                 title = f"{trial.metrics.problem}, sample {trial.metrics.sample}, {evaluation.llm}"
                 picture = f"{name}.png" if (folder / f"{name}.png").is_file() else None
-                (folder / f"{name}.html").write_text(run_page(trial, title, picture), encoding="utf-8")
-                trial.run.save(folder / f"{name}.run.json")
+                write_output(folder / f"{name}.html", run_page(trial, title, picture))
+                save(trial.run, folder / f"{name}.run.json")
         click.echo(f"Report written to {report}/ (report.md, one HTML page and run file per run).", err=True)

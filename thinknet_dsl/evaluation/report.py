@@ -135,9 +135,12 @@ PLOTTED = (
 )
 
 
-def plot(evaluations: Sequence[Evaluation], path: str) -> None:
+def plot(evaluations: Sequence[Evaluation], fmt: str = "png") -> bytes:
     """A bar chart of the paper's three rates (after repair), one group per model (a rate not
-    measured has no bar): the `eval` extra's matplotlib, drawn without a display."""
+    measured has no bar), as an image file in format `fmt`: the `eval` extra's matplotlib, drawn
+    without a display. An unknown `fmt` is a `ValueError`."""
+    import io
+
     import matplotlib
 
     matplotlib.use("Agg")
@@ -161,5 +164,9 @@ def plot(evaluations: Sequence[Evaluation], path: str) -> None:
     axes.legend(loc="lower left")
     axes.set_title("Success rates after repair, per model")
     figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    pyplot.close(figure)
+    image = io.BytesIO()
+    try:
+        figure.savefig(image, format=fmt, dpi=100)
+    finally:
+        pyplot.close(figure)
+    return image.getvalue()

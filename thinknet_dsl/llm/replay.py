@@ -13,12 +13,17 @@ answer repeating.
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from pydantic import TypeAdapter, ValidationError
+
+from thinknet_dsl import jsonfile
 from thinknet_dsl.llm.base import LLMConfigError, LLMError, Reply, Request, excerpt, request_key
+
+#: Checks a recorded reply as a run file's exchanges are checked (`tree.Exchange.reply`).
+_REPLY = TypeAdapter(Reply)
 
 
 def record(request: Request, reply: Reply) -> dict[str, Any]:
@@ -26,15 +31,11 @@ def record(request: Request, reply: Reply) -> dict[str, Any]:
     return {"key": request_key(request), "request": request.to_dict(), "reply": reply.to_dict()}
 
 
-def _load(path: Path) -> list[dict[str, Any]]:
+def _load(path: Path) -> list[Any]:
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise LLMConfigError(f"{path}: cannot read the replay file ({error.strerror or error})") from None
-    except UnicodeDecodeError:
-        raise LLMConfigError(f"{path}: the replay file is not UTF-8 text") from None
-    except json.JSONDecodeError as error:
-        raise LLMConfigError(f"{path}:{error.lineno}:{error.colno}: the replay file is not JSON: {error.msg}") from None
+        data = jsonfile.read(path, max_depth=jsonfile.RUN_DEPTH)  # a run file is a replay file
+    except jsonfile.JSONFileError as error:
+        raise LLMConfigError(error.message(path, "replay file")) from None
     exchanges = data.get("exchanges") if isinstance(data, dict) else None
     if not isinstance(exchanges, list):
         raise LLMConfigError(f'{path}: not a recorded run: expected an object with an "exchanges" list')
@@ -50,16 +51,23 @@ class Replay:
         self._answers: dict[str, list[Reply]] = {}
         self._nodes: set[str] = set()
         for index, entry in enumerate(_load(self.path)):
-            try:
-                key, reply = entry["key"], Reply.from_dict(entry["reply"])
-            except (KeyError, TypeError, AttributeError):
-                raise LLMConfigError(
-                    f'{self.path}: exchange {index} needs a "key" and a "reply" with "text" and "model"'
-                ) from None
+            key, reply = self._entry(index, entry)
             self._answers.setdefault(key, []).append(reply)
             recorded = entry.get("request")
-            if isinstance(recorded, dict) and recorded.get("node"):
+            if isinstance(recorded, dict) and isinstance(recorded.get("node"), str) and recorded["node"]:
                 self._nodes.add(recorded["node"])
+
+    def _entry(self, index: int, entry: Any) -> tuple[str, Reply]:
+        """The key and reply of exchange `index`; a wrong shape or type is an `LLMConfigError` saying where."""
+        needs = f'{self.path}: exchange {index} needs a "key" and a "reply" with "text" and "model"'
+        if not isinstance(entry, dict) or not isinstance(entry.get("key"), str) or "reply" not in entry:
+            raise LLMConfigError(needs)
+        try:
+            return entry["key"], _REPLY.validate_python(entry["reply"])
+        except ValidationError as error:
+            first = error.errors()[0]
+            where = ".".join(str(part) for part in ("reply", *first["loc"]))
+            raise LLMConfigError(f"{needs} (at `{where}`: {first['msg']})") from None
 
     def __repr__(self) -> str:
         return f"Replay({str(self.path)!r}, {sum(map(len, self._answers.values()))} exchanges)"

@@ -23,8 +23,10 @@ from thinknet_dsl.cli import (
     _echo_diagnostics,
     _fail,
     _usable,
+    check_outputs,
     with_cache_options,
 )
+from thinknet_dsl.runtime.tree import MAX_TREE_DEPTH
 
 if TYPE_CHECKING:
     from thinknet_dsl.runtime.expand import Status
@@ -60,8 +62,19 @@ def status_line(status: Status) -> str:
     )
 
 
+def save(run: Run, out: Path) -> None:
+    """Write the run file; a failure is a usage error naming it."""
+    from thinknet_dsl.runtime import RunFileError
+
+    try:
+        run.save(out)
+    except RunFileError as error:
+        _fail(str(error))
+
+
 class _Display:
-    """Saves the run after every exchange and, on a terminal, keeps one status line up to date."""
+    """Saves the run after every exchange (a failure, a `RunFileError`, ends the run) and, on a
+    terminal, keeps one status line up to date."""
 
     def __init__(self, out: Path, live: bool) -> None:
         self.out, self.live, self.shown = out, live, 0.0
@@ -80,7 +93,11 @@ class _Display:
 
 
 max_depth_option = click.option(
-    "--max-depth", type=click.IntRange(min=1), default=16, show_default=True, help="The deepest tree level expanded."
+    "--max-depth",
+    type=click.IntRange(min=1, max=MAX_TREE_DEPTH),
+    default=16,
+    show_default=True,
+    help="The deepest tree level expanded.",
 )
 max_calls_option = click.option(
     "--max-calls", type=click.IntRange(min=1), default=1000, show_default=True, help="LLM calls per run."
@@ -161,6 +178,7 @@ def plan(
     from thinknet_dsl.runtime.route import planner_llms
     from thinknet_dsl.verify.report import summary
 
+    check_outputs([out])
     kb = _usable(file, cache_dir, no_cache, "Nothing was planned.", problem=problem).kb
     try:
         run = Run.load(out) if resume else start_run(kb, problem, spec)
@@ -209,20 +227,20 @@ def plan(
     try:
         report = asyncio.run(session())
     except KeyboardInterrupt:
-        run.save(out)
+        save(run, out)
         _fail(f"interrupted; the run is saved in `{out}`: continue with `--resume`", EXIT_FINDINGS)
     except ImportError:  # `offline` and the verification need the planners
         _fail(PLANNERS_MISSING)
     except (BackendError, LLMError, RunFileError) as error:
-        run.save(out)
+        save(run, out)
         _fail(f"{error} (the run so far is saved in `{out}`)", EXIT_FINDINGS)
     unallocated = []
     if run.complete:
         assignments, unallocated = allocate(kb, run.leaves())
         run.allocation = [vars(a) for a in assignments]
-    run.save(out)
+    save(run, out)
     shown = {"tree": show_tree, "sequence": show_sequence}.get(show)
-    click.echo(shown(run) if shown else out.read_text(encoding="utf-8"), nl=False)
+    click.echo(shown(run) if shown else run.text(), nl=False)
     for message in run.stopped:
         click.echo(f"stopped: {message}", err=True)
     for node, path, _ in run.walk():

@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any
 
 from thinknet_dsl.model import ir
-from thinknet_dsl.runtime.tree import Repair, Run, TaskNode
+from thinknet_dsl.runtime.tree import Repair, Run, RunFileError, TaskNode
 from thinknet_dsl.verify.execute import makers
 
 if TYPE_CHECKING:
@@ -142,8 +142,9 @@ def verify_run(kb: ir.KnowledgeBase, run: Run, source: str) -> Report:
     from thinknet_dsl.verify.plan import parse_plan
     from thinknet_dsl.verify.report import verify
 
-    plan, _ = parse_plan(run.model_dump_json(include={"tree"}), source)  # all a plan reader takes of a run
-    assert plan is not None, "a run file always has the shape of one"
+    plan, problems = parse_plan(run.model_dump_json(include={"tree"}), source)  # all a plan reader takes of a run
+    if plan is None:  # the shape is always right, but a value may exceed the plan reader's bounds
+        raise RunFileError("; ".join(problem.message for problem in problems))
     return verify(kb, kb.problems[run.problem], plan)
 
 

@@ -10,18 +10,23 @@ reply. No API key is ever part of it: only the LLM's spec is recorded.
 from __future__ import annotations
 
 import hashlib
-import json
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, Field, ValidationError
+from pydantic_core import PydanticSerializationError
 
+from thinknet_dsl import jsonfile
+from thinknet_dsl.fileio import MAX_JSON_DEPTH
 from thinknet_dsl.llm.base import Reply
 from thinknet_dsl.model import ir
+from thinknet_dsl.output import cannot_write, write_file
 
 Status = Literal["pending", "expanded", "failed", "leaf"]
 RUN_VERSION = 1
+#: The deepest tree level a run may expand (`--max-depth`): its run file stays within `jsonfile.RUN_DEPTH`.
+MAX_TREE_DEPTH = 64
 
 
 class RunFileError(ValueError):
@@ -139,31 +144,40 @@ class Run(BaseModel):
     def tokens(self) -> int:
         return sum(e.reply.usage.prompt_tokens + e.reply.usage.completion_tokens for e in self.exchanges)
 
+    def text(self) -> str:
+        """The run file's text."""
+        return self.model_dump_json(indent=1) + "\n"
+
     def save(self, path: str | Path) -> None:
-        """Write the run file (atomically: a temporary file, then a rename)."""
-        path = Path(path)
-        temporary = path.with_name(path.name + ".tmp")
-        temporary.write_text(self.model_dump_json(indent=1) + "\n", encoding="utf-8")
-        temporary.replace(path)
+        """Write the run file whole (`output.write_file`: a unique temporary file, then a rename);
+        what prevents it (the write fails, the run nests too deeply for JSON) is a `RunFileError`."""
+        try:
+            write_file(path, self.text())
+        except OSError as error:
+            raise RunFileError(cannot_write(path, error)) from None
+        except PydanticSerializationError as error:
+            raise RunFileError(f"cannot write `{path}`: the run cannot be written as JSON: {error}") from None
 
     @classmethod
     def load(cls, path: str | Path) -> Run:
-        """Read a run file; a missing, malformed or foreign file is a `RunFileError` naming it."""
-        path = Path(path)
+        """Read a run file; a missing, malformed, too deeply nested or foreign file is a `RunFileError` naming it."""
         try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as error:
-            raise RunFileError(f"{path}: cannot read the run file ({error.strerror or error})") from None
+            data = jsonfile.read(path, max_depth=jsonfile.RUN_DEPTH)
+        except jsonfile.JSONFileError as error:
+            raise RunFileError(error.message(path, "run file")) from None
         try:
-            data = json.loads(text)
-        except json.JSONDecodeError as error:
-            raise RunFileError(f"{path}:{error.lineno}:{error.colno}: the run file is not JSON: {error.msg}") from None
-        try:
-            return cls.model_validate(data)
+            run = cls.model_validate(data)
         except ValidationError as error:
             first = error.errors()[0]
             where = ".".join(str(p) for p in first["loc"])
             raise RunFileError(f"{path}: not a run file: at `{where}`: {first['msg']}") from None
+        for node, where, _ in run.walk():  # as a plan file's are (`verify.plan`), so the run verifies
+            deep = [key for key, value in node.parameters.items() if jsonfile.nesting(value) > MAX_JSON_DEPTH]
+            if deep:
+                raise RunFileError(
+                    f"{path}: node `{where}`: the value of `{deep[0]}` nests deeper than {MAX_JSON_DEPTH} levels"
+                )
+        return run
 
 
 def kb_hash(kb: ir.KnowledgeBase) -> str:

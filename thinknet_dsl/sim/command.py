@@ -14,7 +14,16 @@ from pathlib import Path
 
 import click
 
-from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE, _echo_diagnostics, _fail, _usable, with_cache_options
+from thinknet_dsl.cli import (
+    EXIT_FINDINGS,
+    EXIT_OK,
+    EXIT_USAGE,
+    _echo_diagnostics,
+    _fail,
+    _usable,
+    check_outputs,
+    with_cache_options,
+)
 
 
 def _step_line(step) -> str:
@@ -96,7 +105,9 @@ def simulate(
     """Run PLAN (a plan or run file) for a problem of FILE in a physics simulation; check the goals physically."""
     if gif is not None and frames is not None:
         _fail("give --render or --frames, not both")
+    check_outputs([gif, picture, json_out], [frames])
     kb = _usable(file, cache_dir, no_cache, "Nothing was simulated.", problem=problem, code=EXIT_USAGE).kb
+    from thinknet_dsl.output import cannot_write, write_file
     from thinknet_dsl.verify.plan import read_plan
 
     read, diagnostics = read_plan(plan)
@@ -127,9 +138,9 @@ def simulate(
         if picture is not None:
             write_final_picture(runner, picture)
         if json_out is not None:
-            json_out.write_text(json.dumps(report.as_json(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+            write_file(json_out, json.dumps(report.as_json(), indent=2, ensure_ascii=False) + "\n")
     except RenderError as error:
         _fail(str(error))
     except OSError as error:
-        _fail(f"cannot write: {error.strerror or error}")
+        _fail(cannot_write(error.filename, error))
     sys.exit(EXIT_OK if report.ok else EXIT_FINDINGS)

@@ -5,6 +5,7 @@ Shadows and multisampling are off in the model (`visual/quality`), for speed.
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -12,6 +13,7 @@ import mujoco
 import numpy as np
 from PIL import Image
 
+from thinknet_dsl.output import make_folder, write_file
 from thinknet_dsl.sim.world import GRIPPER_GROUP, TIMESTEP, World
 
 if TYPE_CHECKING:
@@ -76,23 +78,36 @@ class Recorder:
             self.frames.append(self.camera.frame())
 
 
+def _encoded(image: Image.Image, fmt: str, **options: object) -> bytes:
+    buffer = io.BytesIO()
+    image.save(buffer, format=fmt, **options)
+    return buffer.getvalue()
+
+
 def write_gif(frames: list[np.ndarray], path: Path, fps: int) -> None:
     images = [Image.fromarray(f) for f in frames]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0, optimize=True)
+    options = {
+        "save_all": True,
+        "append_images": images[1:],
+        "duration": round(1000 / fps),
+        "loop": 0,
+        "optimize": True,
+    }
+    write_file(path, _encoded(images[0], "GIF", **options))
 
 
 def write_pngs(frames: list[np.ndarray], folder: Path) -> list[Path]:
-    folder.mkdir(parents=True, exist_ok=True)
+    make_folder(folder)
     written = []
     for index, frame in enumerate(frames, 1):
         path = folder / f"frame_{index:05d}.png"
-        Image.fromarray(frame).save(path)
+        write_png(frame, path)
         written.append(path)
     return written
 
 
 def write_png(frame: np.ndarray, path: Path) -> None:
-    Image.fromarray(frame).save(path)
+    write_file(path, _encoded(Image.fromarray(frame), "PNG"))
 
 
 def write_final_picture(runner: Runner, path: Path) -> None:

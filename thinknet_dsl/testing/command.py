@@ -12,7 +12,17 @@ from pathlib import Path
 
 import click
 
-from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE, PLANNERS_MISSING, _fail, _usable, with_cache_options
+from thinknet_dsl.cli import (
+    EXIT_FINDINGS,
+    EXIT_OK,
+    EXIT_USAGE,
+    PLANNERS_MISSING,
+    _fail,
+    _usable,
+    check_outputs,
+    with_cache_options,
+    write_output,
+)
 from thinknet_dsl.model import ir
 from thinknet_dsl.testing.run import LABELS, Options, TestResult, run_test, selected, verdicts
 
@@ -86,6 +96,7 @@ def test(
 
     from thinknet_dsl.backends.planning.solve import PlannerChoiceError
 
+    check_outputs([junit])
     began = time.perf_counter()
     kbs = [(str(file), _usable(file, cache_dir, no_cache, "No test was run.", code=EXIT_USAGE).kb) for file in files]
     chosen = [(file, kb, selected(kb.tests, patterns)) for file, kb in kbs]
@@ -109,10 +120,7 @@ def test(
     if junit is not None:
         from thinknet_dsl.testing.junit import junit_xml
 
-        try:
-            junit.write_text(junit_xml(suites), encoding="utf-8")
-        except OSError as error:
-            _fail(f"cannot write `{junit}`: {error.strerror or error}")
+        write_output(junit, junit_xml(suites))
     if not everything:
         found = sum(len(kb.tests) for _, kb in kbs)
         asked = " or ".join(f"`{p}`" for p in patterns)

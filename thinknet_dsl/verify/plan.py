@@ -12,31 +12,37 @@ A *run file* (written by the runtime) holds the task tree the planners built::
 A leaf may be written `{"action": name, "parameters": {...}}`; `parameters` and `children` may
 be left out. A file may hold both keys: the sequence is then what runs, and the tree's leaves
 must spell it. Reading never raises: malformed JSON is reported at `file:line:col`, a wrong
-shape at its JSON path (`$.tree.children[2].parameters`), both as TN708.
+shape at its JSON path (`$.tree.children[2].parameters`), both as TN708. Files are read the
+bounded way (`jsonfile`): a tree may nest `MAX_PLAN_DEPTH` levels, a parameter value
+`MAX_JSON_DEPTH` (so that every walker of values, recursive ones included, is safe).
 """
 
 from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Collection, Iterator, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from thinknet_dsl import jsonfile
 from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.fileio import MAX_JSON_DEPTH
 from thinknet_dsl.model.ir import Span
 
 JSON = Any
-_DEPTH = 50_000  # how deeply nested JSON may be read and written (a deep recursive tree nests deeply)
+#: How deeply a plan or run file may nest (a deep recursive tree nests deeply: two levels a node).
+MAX_PLAN_DEPTH = 20_000
 
 
 @contextmanager
 def deep_json() -> Iterator[None]:
-    """Let `json` read and write documents nested deeper than Python's default recursion limit."""
+    """Let `json` read and write documents nested `MAX_PLAN_DEPTH` deep, deeper than Python's
+    default recursion limit allows (well within what the C stack takes)."""
     old = sys.getrecursionlimit()
-    sys.setrecursionlimit(max(old, _DEPTH))
+    sys.setrecursionlimit(max(old, MAX_PLAN_DEPTH + 1000))
     try:
         yield
     finally:
@@ -155,6 +161,12 @@ class _Reader:
         if not isinstance(parameters, dict):
             self.fail(f"{path}.parameters", f"expected an object of parameter values, found {_kind(parameters)}")
             ok = False
+        else:
+            for key, parameter in parameters.items():
+                if jsonfile.nesting(parameter) > MAX_JSON_DEPTH:
+                    where = jsonfile.member(f"{path}.parameters", key)
+                    self.fail(where, f"a parameter value nests lists and objects deeper than {MAX_JSON_DEPTH} levels")
+                    ok = False
         if leaf and "children" in value:
             self.fail(f"{path}.children", "a step of `subtask_sequence` has no children; put a tree under `tree`")
             ok = False
@@ -203,16 +215,32 @@ def _kind(value: JSON) -> str:
     return {dict: "an object", list: "a list", str: "a string", bool: "a boolean"}.get(type(value), "a number")
 
 
-def parse_plan(text: str, source: str) -> tuple[PlanFile | None, list[Diagnostic]]:
+def _unusable(error: jsonfile.JSONFileError, source: str) -> Diagnostic:
+    """TN708 for a file that is not JSON (at its line and column, where known) or cannot be read."""
+    if error.kind == "unreadable":
+        return Diagnostic("TN708", f"cannot read plan file `{source}`: {error.detail}")
+    span = Span(source, error.line, error.column, error.line, error.column + 1) if error.line is not None else None
+    reason = f"is not valid JSON: {error.detail}" if error.kind == "syntax" else error.reason
+    return Diagnostic("TN708", f"`{source}` {reason}", span, help=_HELP)
+
+
+def parse_plan(text: str | bytes, source: str) -> tuple[PlanFile | None, list[Diagnostic]]:
     """Read the text of a plan or run file; None with TN708 diagnostics if it is not one."""
+    return _plan(lambda: jsonfile.parse(text, MAX_PLAN_DEPTH), source)
+
+
+def read_plan(path: Path, source: str | None = None) -> tuple[PlanFile | None, list[Diagnostic]]:
+    """Read a plan or run file from disk; `source` is the name to report it by (default: `path`)."""
+    return _plan(lambda: jsonfile.read(path, MAX_PLAN_DEPTH), source or str(path))
+
+
+def _plan(load: Callable[[], JSON], source: str) -> tuple[PlanFile | None, list[Diagnostic]]:
+    """The plan file `load` decodes; None with TN708 diagnostics if it is not one."""
     try:
         with deep_json():
-            data = json.loads(text)
-    except json.JSONDecodeError as error:
-        span = Span(source, error.lineno, error.colno, error.lineno, error.colno + 1)
-        return None, [Diagnostic("TN708", f"`{source}` is not valid JSON: {error.msg}", span, help=_HELP)]
-    except RecursionError:
-        return None, [Diagnostic("TN708", f"`{source}` is nested more than {_DEPTH} levels deep", help=_HELP)]
+            data = load()
+    except jsonfile.JSONFileError as error:
+        return None, [_unusable(error, source)]
     reader = _Reader(source)
     if not isinstance(data, dict) or not ({"subtask_sequence", "tree"} & set(data)):
         reader.fail("$", "expected an object with `subtask_sequence` (a plan) or `tree` (a run), or both")
@@ -228,14 +256,3 @@ def parse_plan(text: str, source: str) -> tuple[PlanFile | None, list[Diagnostic
     if reader.errors:
         return None, reader.errors
     return PlanFile(source, sequence, roots, forest), []
-
-
-def read_plan(path: Path, source: str | None = None) -> tuple[PlanFile | None, list[Diagnostic]]:
-    """Read a plan or run file from disk; `source` is the name to report it by (default: `path`)."""
-    source = source or str(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as error:
-        reason = getattr(error, "strerror", None) or str(error)
-        return None, [Diagnostic("TN708", f"cannot read plan file `{source}`: {reason}")]
-    return parse_plan(text, source)

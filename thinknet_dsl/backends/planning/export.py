@@ -17,6 +17,7 @@ from typing import Any
 from thinknet_dsl.backends.planning.build import Planning, planning_problems
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
+from thinknet_dsl.output import make_folder, write_file
 
 
 def _entry(writer: Any, planning: Planning, item: Any, params: list[Any] | None = None) -> tuple[str, dict]:
@@ -53,19 +54,19 @@ def export(
         kb, hierarchical=hierarchical, problems=None if problem is None else [problem]
     )
     diagnostics = list(domain.diagnostics)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     domain_file = out / f"{kb.domain.name}.domain.{ext}"
     written = [domain_file]
     problems: dict[str, dict] = {}
     first = next(iter(plannings.values()), None) or domain.problem(None)
     first_writer = PDDLWriter(first.problem)
     domain_text = first_writer.get_domain()
-    domain_file.write_text(domain_text, encoding="utf-8")
+    write_file(domain_file, domain_text)
     for name, planning in plannings.items():
         writer = first_writer if planning is first else PDDLWriter(planning.problem)
         path = out / f"{name}.problem.{ext}"
         text = _PROBLEM_HEADER.sub(f"(define (problem {name.lower()})", writer.get_problem(), count=1)
-        path.write_text(text, encoding="utf-8")
+        write_file(path, text)
         written.append(path)
         diagnostics += planning.diagnostics
         problems[name] = {
@@ -82,5 +83,5 @@ def export(
         "problems": problems,
     }
     names_file = out / f"{kb.domain.name}.names.{ext}.json"
-    names_file.write_text(json.dumps(names, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    write_file(names_file, json.dumps(names, indent=2, ensure_ascii=False) + "\n")
     return [*written, names_file], diagnostics
