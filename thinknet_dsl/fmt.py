@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 import errno
+import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -18,6 +19,7 @@ import click
 from thinknet_dsl import render
 from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE, given_project, project_option
 from thinknet_dsl.fileio import FileRefused, read_text
+from thinknet_dsl.output import write_file
 from thinknet_dsl.project import project_root, refusal
 from thinknet_dsl.syntax.format import FormatError, format_source
 
@@ -52,6 +54,20 @@ def _read(path: Path) -> str:
 def _report(error: FormatError, text: str, name: str) -> None:
     source = text.splitlines()
     click.echo(render.text(error.diagnostics, lambda path: source if path == name else None), err=True, nl=False)
+
+
+def _rewrite(path: Path, text: str) -> str | None:
+    """Rewrite `path` with `text` in place (whole, keeping its permissions); why not, if it was not.
+
+    A symbolic link is not followed: the file it points to may be anywhere (a repository can ship
+    the link), so it is left alone and named."""
+    if path.is_symlink():
+        return f"it is a symbolic link (to `{os.readlink(path)}`), which fmt does not follow: format that file instead"
+    try:
+        write_file(path, text)
+    except OSError as error:
+        return error.strerror or str(error)
+    return None
 
 
 def _plural(count: int, what: str) -> str:
@@ -108,13 +124,10 @@ def fmt(paths: tuple[Path, ...], check: bool, show_diff: bool) -> None:
             click.echo(unified_diff(text, formatted, str(path)), nl=False)
         elif check:
             click.echo(f"would reformat {path}")
-        else:
-            try:
-                path.write_text(formatted, encoding="utf-8")
-            except OSError as error:
-                click.echo(f"error: cannot write {path}: {error.strerror or error}", err=True)
-                changed.pop()
-                unreadable += 1
+        elif why := _rewrite(path, formatted):
+            click.echo(f"error: cannot write {path}: {why}", err=True)
+            changed.pop()
+            unreadable += 1
     verb = "would be reformatted" if check or show_diff else "reformatted"
     parts = [f"{_plural(len(changed), 'file')} {verb}", f"{unchanged} unchanged"]
     parts += [f"{broken} with syntax errors left unchanged"] if broken else []
