@@ -321,6 +321,7 @@ MESSY = "domain d\ntype   part\n"
 
 
 def test_fmt_does_not_follow_a_symlinked_file(run, tmp_path: Path) -> None:
+    (tmp_path / "tnet.toml").write_text("", encoding="utf-8")  # the link's target is inside the project
     (tmp_path / "real").mkdir()
     target = tmp_path / "real" / "kb.tnet"
     target.write_text(MESSY, encoding="utf-8")
