@@ -12,6 +12,7 @@ pytest.importorskip("pygls")
 pytest_lsp = pytest.importorskip("pytest_lsp")
 
 from lsprotocol import types as lsp  # noqa: E402
+from pygls.exceptions import JsonRpcInvalidParams  # noqa: E402
 from pytest_lsp import ClientServerConfig, LanguageClient, client_capabilities  # noqa: E402
 
 from thinknet_dsl.syntax.format import format_source  # noqa: E402
@@ -351,9 +352,11 @@ async def test_requests_outside_the_text_answer_empty(client: LanguageClient, do
     assert (
         await client.text_document_definition_async(lsp.DefinitionParams(doc(client, docs, "main.tnet"), far)) is None
     )
-    # a document the client never opened, whose file does not exist: the handler fails inside
+    # a document the client never opened (here, whose file does not exist): an invalid-params error
     missing = lsp.TextDocumentIdentifier((docs.folder / "missing" / "gone.tnet").as_uri())
-    assert await client.text_document_hover_async(lsp.HoverParams(missing, lsp.Position(0, 0))) is None
-    assert await client.text_document_completion_async(lsp.CompletionParams(missing, lsp.Position(0, 0))) is None
+    with pytest.raises(JsonRpcInvalidParams, match=r"gone\.tnet` is not open"):
+        await client.text_document_hover_async(lsp.HoverParams(missing, lsp.Position(0, 0)))
+    with pytest.raises(JsonRpcInvalidParams, match=r"gone\.tnet` is not open"):
+        await client.text_document_completion_async(lsp.CompletionParams(missing, lsp.Position(0, 0)))
     hover = await client.text_document_hover_async(lsp.HoverParams(doc(client, docs, "main.tnet"), at(MAIN, "Move(")))
     assert hover is not None  # still serving

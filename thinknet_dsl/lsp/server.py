@@ -5,6 +5,8 @@ changes that arrive during a check are folded into the next one, so a fast typis
 checks.
 Other open documents that import the changed one are checked again after it. Every handler
 logs its own failure and answers empty: an exception never reaches pygls or stops the server.
+Messages are read with bounds by `framing` (an oversized, malformed or mistyped message gets a
+JSON-RPC error); a request about a document the editor has not opened is refused, never read.
 """
 
 from __future__ import annotations
@@ -13,13 +15,17 @@ import asyncio
 import functools
 import logging
 import re
+import sys
+import threading
 from collections.abc import Callable, Iterable
 from importlib import metadata
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, BinaryIO, TypeVar
+from urllib.parse import unquote
 
 from lsprotocol import types as lsp
 from pygls.exceptions import JsonRpcException, JsonRpcInvalidParams
+from pygls.io_ import StdoutWriter
 from pygls.lsp.server import LanguageServer
 from pygls.uris import from_fs_path, to_fs_path
 from pygls.workspace import TextDocument
@@ -27,6 +33,7 @@ from pygls.workspace import TextDocument
 from thinknet_dsl.diagnostics import Diagnostic, Severity
 from thinknet_dsl.lsp.complete import DECLARATION_START, Candidate, complete
 from thinknet_dsl.lsp.describe import describe, signature
+from thinknet_dsl.lsp.framing import Input, TnetProtocol, serve
 from thinknet_dsl.lsp.index import Occurrence, Symbol, World, name_span
 from thinknet_dsl.lsp.workspace import Parses, absolute, check_buffer, workspace_files
 from thinknet_dsl.model import ir
@@ -101,8 +108,12 @@ def _safe(default: Callable[[], T]) -> Callable[[Callable[..., T]], Callable[...
 class TnetServer(LanguageServer):
     """A pygls server with the state of the open knowledge bases."""
 
+    protocol: TnetProtocol
+
     def __init__(self) -> None:
-        super().__init__("tnetc", _version(), text_document_sync_kind=lsp.TextDocumentSyncKind.Incremental)
+        super().__init__(
+            "tnetc", _version(), text_document_sync_kind=lsp.TextDocumentSyncKind.Incremental, protocol_cls=TnetProtocol
+        )
         self.parses = Parses()
         #: The files (absolute) each open document's last check read.
         self.reads: dict[str, set[Path]] = {}
@@ -112,13 +123,34 @@ class TnetServer(LanguageServer):
         #: How many times a check was asked for: tells whether changes are still arriving.
         self.requests = 0
 
+    def start_io(self, stdin: BinaryIO | None = None, stdout: BinaryIO | None = None) -> None:
+        """Serve over standard input and output, messages read with bounds (`framing.serve`)."""
+        self._stop_event = threading.Event()
+        self.protocol.set_writer(StdoutWriter(stdout or sys.stdout.buffer))
+        try:
+            asyncio.run(serve(self.protocol, Input(stdin or sys.stdin.buffer, self.thread_pool), self._stop_event))
+        except BrokenPipeError:
+            logger.error("the connection to the client is lost: stopping")
+        except (KeyboardInterrupt, SystemExit):
+            pass
+        finally:
+            self.shutdown()
+
     # ------------------------------------------------------------------ documents and positions
 
     def buffers(self) -> dict[Path, str]:
         return {absolute(d.path): d.source for d in self.workspace.text_documents.values()}
 
+    def is_open(self, uri: str) -> bool:
+        return unquote(uri) in self.workspace.text_documents
+
     def document(self, uri: str) -> TextDocument:
-        return self.workspace.get_text_document(uri)
+        """An open document; a request about any other is refused (pygls would read it from disk)."""
+        document = self.workspace.text_documents.get(unquote(uri))
+        if document is None:
+            message = f"`{uri[:200]}` is not open: tnetc answers only about documents open in the editor"
+            raise JsonRpcInvalidParams(message)
+        return document
 
     def lines(self, path: Path) -> list[str]:
         """The lines of a file as this request read it (its parse is fresh), else as it is now."""
@@ -166,7 +198,7 @@ class TnetServer(LanguageServer):
             await self._quiet()
             uri = next(iter(self.pending))
             importers = self.pending.pop(uri)
-            if uri not in self.workspace.text_documents:
+            if not self.is_open(uri):
                 continue
             self.publish(uri)
             if importers:
