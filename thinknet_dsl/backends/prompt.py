@@ -3,9 +3,9 @@
 The input JSON has exactly the paper's keys, in its order (`PromptEmitter.input`). The prompt
 is rendered from jinja2 templates shipped in `thinknet_dsl/templates/` (read through
 `importlib.resources`), which a user directory may override file by file. Templates run
-sandboxed with `StrictUndefined`; every template problem becomes a `TemplateProblem` naming the
-template file and line. A prompt holds only the task's neighbourhood: the task, its subtasks,
-their parameters and its examples."""
+sandboxed with `StrictUndefined`, bounded in what they make and how long they take (`sandbox`);
+every template problem becomes a `TemplateProblem` naming the template file and line. A prompt
+holds only the task's neighbourhood: the task, its subtasks, their parameters and its examples."""
 
 from __future__ import annotations
 
@@ -22,6 +22,7 @@ import jinja2
 from jinja2.sandbox import SandboxedEnvironment
 
 from thinknet_dsl.backends.errors import BackendError
+from thinknet_dsl.backends.sandbox import BoundedEnvironment, TemplateLimit
 from thinknet_dsl.backends.schema import (
     UnknownName,
     find_problem,
@@ -96,15 +97,16 @@ def template_variables() -> frozenset[str]:
 
 
 @lru_cache(maxsize=8)
-def environment(templates: Path | None = None) -> SandboxedEnvironment:
-    """A sandboxed, strict environment: the user's `templates` directory first, then the package's.
+def environment(templates: Path | None = None) -> BoundedEnvironment:
+    """A sandboxed, strict environment bounded in size and work (`sandbox.BoundedEnvironment`): the
+    user's `templates` directory first, then the package's.
 
     One per folder, shared, so that a template is compiled once per process (about 20 ms), not
     once per emitter; jinja reloads a template whose file changed."""
     loaders: list[jinja2.BaseLoader] = [PackageTemplates()]
     if templates is not None:
         loaders.insert(0, jinja2.FileSystemLoader(str(templates)))
-    return SandboxedEnvironment(
+    return BoundedEnvironment(
         loader=jinja2.ChoiceLoader(loaders),
         undefined=jinja2.StrictUndefined,
         autoescape=False,
@@ -134,6 +136,8 @@ def _template_problem(error: Exception, name: str) -> TemplateProblem:
         text = f"template `{error.name}` not found"
     elif isinstance(error, jinja2.UndefinedError):
         text = f"{error.message}; templates receive {', '.join(sorted(TEMPLATE_VARIABLES))}"
+    elif isinstance(error, TemplateLimit):
+        text = str(error)
     else:
         text = f"{type(error).__name__}: {error}"
     if file is None:
