@@ -347,8 +347,9 @@ def verify_command(
     file: Path, plan: Path, problem: str, top: str | None, as_json: bool, cache_dir: Path | None, no_cache: bool
 ) -> None:
     """Verify PLAN, a plan or run file, for a problem of FILE: run it, check its tree, explain it by the tasks."""
+    from thinknet_dsl.jsontext import dumps
     from thinknet_dsl.verify.decompose import DecompositionLimit
-    from thinknet_dsl.verify.plan import deep_json, read_plan
+    from thinknet_dsl.verify.plan import read_plan
     from thinknet_dsl.verify.report import as_json as report_json
     from thinknet_dsl.verify.report import summary, verify
 
@@ -366,8 +367,7 @@ def verify_command(
     except DecompositionLimit as error:
         _fail(f"cannot verify `{plan}`: {error}")
     if as_json:
-        with deep_json():
-            click.echo(json.dumps(report_json(report, kb), indent=2, ensure_ascii=False))
+        click.echo(dumps(report_json(report, kb)))  # a decomposition may nest 20,000 levels deep
     else:
         _echo_diagnostics([f.diagnostic for f in report.findings])
         click.echo(summary(report), nl=False)

@@ -28,6 +28,7 @@ from thinknet_dsl.runtime.repair import FEEDBACK_START
 from thinknet_dsl.runtime.validate import pattern_bindings
 from thinknet_dsl.verify.decompose import explain_sequence
 from thinknet_dsl.verify.plan import Node, Step, show_call
+from thinknet_dsl.verify.trail import Trail
 
 NAME = "offline"
 _FILLERS = {"int": 0, "float": 0.0, "bool": False, "list": []}
@@ -74,7 +75,7 @@ class Offline:
         self.kb = kb
         self.prompts = PromptEmitter(kb, problem, templates)
         self._answers: dict[str, list[str]] = {}
-        self._index(tree, dict(tree.parameters), tree.name)
+        self._index(tree)
 
     def __repr__(self) -> str:
         return f"Offline({sum(map(len, self._answers.values()))} answers)"
@@ -99,21 +100,24 @@ class Offline:
                 values[param.name] = _filler(param, child.name, objects, place)
         return values
 
-    def _index(self, node: Node, values: dict[str, Any], place: str) -> None:
-        """Record the answer to the prompt of `node` at `place` (with `values`), then its task children's."""
-        if node.name not in self.kb.tasks:
-            return
-        match = compile_patterns(self.kb.tasks[node.name].sequences).match([c.name for c in node.children])
-        assert match is not None, "explain_sequence returns trees that fit the patterns"
-        kids = [
-            (c, self._child_values(c, w, values, f"{place}/{i}"))
-            for i, (c, w) in enumerate(zip(node.children, match.words, strict=True), 1)
-        ]
-        answer = {"subtask_sequence": [{"action": c.name, "parameters": v} for c, v in kids]}
-        prompt = self.prompts.prompt(node.name, values)
-        self._answers.setdefault(prompt, []).append(json.dumps(answer, ensure_ascii=False))
-        for i, (child, child_values) in enumerate(kids, 1):
-            self._index(child, child_values, f"{place}/{i}")
+    def _index(self, tree: Node) -> None:
+        """Record the answer to the prompt of each task node of `tree`, in pre-order (without
+        recursion: a decomposition of a long plan may be as deep as the plan is long)."""
+        stack = [(tree, dict(tree.parameters), Trail(tree.name))]
+        while stack:
+            node, values, place = stack.pop()
+            if node.name not in self.kb.tasks:
+                continue
+            match = compile_patterns(self.kb.tasks[node.name].sequences).match([c.name for c in node.children])
+            assert match is not None, "explain_sequence returns trees that fit the patterns"
+            kids = []
+            for i, (child, word) in enumerate(zip(node.children, match.words, strict=True), 1):
+                trail = place.child(f"/{i}")
+                kids.append((child, self._child_values(child, word, values, str(trail)), trail))
+            answer = {"subtask_sequence": [{"action": c.name, "parameters": v} for c, v, _ in kids]}
+            prompt = self.prompts.prompt(node.name, values)
+            self._answers.setdefault(prompt, []).append(json.dumps(answer, ensure_ascii=False))
+            stack.extend(reversed(kids))
 
     async def complete(self, request: Request) -> Reply:
         prompt = next((m.content for m in request.messages if m.role == "user"), "")

@@ -15,6 +15,10 @@ its parent's `part`.
   so a parameter no leaf determines is free and never conflicts); text parameters are unknown
   in a flat plan and unify with anything. Nullable tasks are advanced over at prediction time
   (Aycock and Horspool), so empty and unit cycles terminate; the moves tried are counted against a cap.
+  Right recursion (`task Chain { sequence A Chain? }`) takes linear time and space, not quadratic:
+  where only one item waits on a task and moving over it ends that item, a completion jumps to the
+  top of the chain of such items (Leo's deterministic reductions), and the items passed over are
+  made again only for the tree that is read back.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from thinknet_dsl.model.calls import bind_arguments, plain_value
 from thinknet_dsl.verify.findings import Finding, Where
 from thinknet_dsl.verify.objects import Bound, Objects, bind_call, is_object_type
 from thinknet_dsl.verify.plan import JSON, Node, Step, quote, show_value
+from thinknet_dsl.verify.trail import Trail
 
 MAX_WORK = 20_000_000
 """The most parser moves `parse_sequence` tries (some seconds) before giving up with `DecompositionLimit`."""
@@ -307,16 +312,17 @@ def _align(table: Table, names: Sequence[str], allowed: Callable[[int, int], boo
 
 
 def node_paths(roots: Sequence[Node], forest: bool) -> list[tuple[Node, str, int]]:
-    """Every node in pre-order with its path (`LOAD/4:PlanAssembly/1:AssembleParts`) and its parent's index."""
+    """Every node in pre-order with its path (`LOAD/4:PlanAssembly/1:AssembleParts`, see `Trail`
+    for deep ones) and its parent's index."""
     out: list[tuple[Node, str, int]] = []
-    stack = [(root, f"{i}:{root.name}" if forest else root.name, -1) for i, root in reversed(list(enumerate(roots, 1)))]
+    named = reversed(list(enumerate(roots, 1)))
+    stack = [(root, Trail(f"{i}:{root.name}" if forest else root.name), -1) for i, root in named]
     while stack:
-        node, path, parent = stack.pop()
+        node, trail, parent = stack.pop()
         index = len(out)
-        out.append((node, path, parent))
-        stack.extend(
-            (child, f"{path}/{i}:{child.name}", index) for i, child in reversed(list(enumerate(node.children, 1)))
-        )
+        out.append((node, str(trail), parent))
+        kids = reversed(list(enumerate(node.children, 1)))
+        stack.extend((child, trail.child(f"/{i}:{child.name}"), index) for i, child in kids)
     return out
 
 
@@ -352,7 +358,8 @@ def check_tree(
 
 Key = tuple[str, int, int, Env]  # task, state, origin, bindings
 # A back pointer: the item before, its set, the position reached, and the child it consumed:
-# ("leaf", step index) | ("item", key, set) | ("empty", task).
+# ("leaf", step index) | ("item", key, set) | ("empty", task) | ("leo", key, set): the item below,
+# up a chain of Leo's jumps from the completed item `key`.
 Back = tuple[Key, int, int, tuple]
 Waiting = tuple[Key, tuple[Move, ...]]  # an item waiting on a word, and the moves that word allows it
 
@@ -386,6 +393,13 @@ class _Earley:
         self.charts: list[dict[Key, Back | None]] = []
         self.waiting: list[dict[str, list[Waiting]]] = []
         self.work = 0
+        self.leos: dict[tuple[int, str], Waiting | None] = {}
+        self.tops: dict[tuple[int, str, Env], tuple[Key, Key, int, int] | None] = {}
+
+    def count(self, moves: int) -> None:
+        self.work += moves
+        if self.work > self.limit:
+            raise DecompositionLimit(f"explaining the plan needs more than {self.limit} parser moves")
 
     def table(self, task: str) -> Table:
         if task not in self.tables:
@@ -397,9 +411,7 @@ class _Earley:
         self, parents: Sequence[Waiting], at: int, child: Env, back: tuple, chart: int, agenda: list[Key] | None
     ) -> None:
         """Move each parent (in set `at`) over the symbol it waits on, whose bindings are `child`, into set `chart`."""
-        self.work += len(parents)
-        if self.work > self.limit:
-            raise DecompositionLimit(f"explaining the plan needs more than {self.limit} parser moves")
+        self.count(len(parents))
         target = self.charts[chart]
         for key, moves in parents:
             task, _, origin, env = key
@@ -422,7 +434,12 @@ class _Earley:
             # one with origin j is empty, and the nullable shortcut below has made it already.
             if state in table.final and origin != j and (task, origin, env) not in completed:
                 completed.add((task, origin, env))
-                self.advance(self.waiting[origin].get(task, ()), origin, env, ("item", key, j), j, agenda)
+                if self.leo(origin, task) is None:
+                    self.advance(self.waiting[origin].get(task, ()), origin, env, ("item", key, j), j, agenda)
+                elif (top := self.top(origin, task, env)) is not None and top[0] not in chart:
+                    item, parent, at, position = top
+                    chart[item] = (parent, at, position, ("leo", key, j))
+                    agenda.append(item)
             for symbol, moves in table.moves[state].items():
                 waiting.setdefault(symbol, []).append((key, moves))
                 if symbol in tasks:
@@ -432,6 +449,58 @@ class _Earley:
                         agenda.append(predicted)
                     if symbol in self.nullable:
                         self.advance([(key, moves)], j, self.empty[symbol], ("empty", symbol), j, agenda)
+
+    def leo(self, at: int, task: str) -> Waiting | None:
+        """The one item of (closed) set `at` waiting on `task`, if its one move over it ends that
+        item (a final state with no moves on) and it began before `at`; else None."""
+        if (at, task) not in self.leos:
+            parents = self.waiting[at].get(task, ())
+            found = None
+            if len(parents) == 1 and len(parents[0][1]) == 1:
+                parent, ((position, _, _),) = parents[0]
+                table = self.tables[parent[0]]
+                if position in table.final and not table.moves[position] and parent[2] < at:
+                    found = parents[0]
+            self.leos[at, task] = found
+        return self.leos[at, task]
+
+    def climb(self, at: int, task: str, child: Env) -> tuple[Key | None, Key, int]:
+        """The item made by moving the `leo` parent of a completion of `task` (origin `at`,
+        bindings `child`) over it (None if their bindings disagree), the parent and its position."""
+        leo = self.leo(at, task)
+        assert leo is not None
+        parent, ((position, links, literals),) = leo
+        merged = merge(parent[3], child, links, literals) if links or literals else parent[3]
+        return None if merged is None else (parent[0], position, parent[2], merged), parent, position
+
+    def top(self, at: int, task: str, child: Env) -> tuple[Key, Key, int, int] | None:
+        """Where the chain of Leo's jumps from a completion of `task` (origin `at`, bindings
+        `child`) ends: the topmost item, its parent, the set the parent waits in and the position
+        it reaches; None if bindings disagree on the way. Each step is remembered."""
+        path: list[tuple[int, str, Env]] = []
+        while (at, task, child) not in self.tops:
+            path.append((at, task, child))
+            self.count(1)
+            item, parent, position = self.climb(at, task, child)
+            if item is None or self.leo(item[2], item[0]) is None:
+                found = None if item is None else (item, parent, at, position)
+                break
+            at, task, child = item[2], item[0], item[3]
+        else:
+            found = self.tops[at, task, child]
+        for step in path:
+            self.tops[step] = found
+        return found
+
+    def unfold(self, item: Key, chart: int, top: Key) -> Key:
+        """Store in set `chart` the items the jumps from the completed `item` up to `top` passed
+        over, each with its back pointer; return the one just below `top`."""
+        while (climbed := self.climb(item[2], item[0], item[3]))[0] != top:
+            up, parent, position = climbed
+            assert up is not None
+            self.charts[chart].setdefault(up, (parent, item[2], position, ("item", item, chart)))
+            item = up
+        return item
 
     def step_env(self, step: Step) -> Env:
         values = []
@@ -469,8 +538,9 @@ class _Earley:
             for symbol, parents in self.waiting[fitted].items()
             if symbol in self.kb.actions
         }
+        items = sum(map(len, self.charts))
         tree = _Builder(self, steps).tree(done, n) if done is not None else None
-        return Parse(top, n, tree, fitted, expected, sum(map(len, self.charts)), self.work)
+        return Parse(top, n, tree, fitted, expected, items, self.work)
 
 
 class _Draft:
@@ -494,8 +564,10 @@ class _Builder:
         back = self.parser.charts[chart][key]
         while back is not None:
             previous, at, position, child = back
+            if child[0] == "leo":
+                child = ("item", self.parser.unfold(child[1], child[2], key), child[2])
             specs.append((position, child))
-            back = self.parser.charts[at][previous]
+            key, back = previous, self.parser.charts[at][previous]
         return specs[::-1]
 
     def expand(self, draft: _Draft, specs: Sequence[tuple[int, tuple]]) -> list[tuple[_Draft, tuple]]:

@@ -27,6 +27,7 @@ from typing import Any
 
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model.ir import Span
+from thinknet_dsl.verify.trail import Trail
 
 JSON = Any
 _DEPTH = 50_000  # how deeply nested JSON may be read and written (a deep recursive tree nests deeply)
@@ -177,13 +178,14 @@ class _Reader:
     def tree(self, value: JSON, path: str) -> Node:
         """The tree under `value`, built bottom-up without recursion."""
         order: list[tuple[str, dict, int, str]] = []  # pre-order: name, parameters, child count, path
-        stack = [(value, path)]
+        stack = [(value, Trail(path))]
         while stack:
-            item, where = stack.pop()
+            item, trail = stack.pop()
+            where = str(trail)
             found = self.fields(item, where, leaf=False)
             name, parameters, children = found or ("", {}, [])
             order.append((name, parameters, len(children), where))
-            stack.extend((child, f"{where}.children[{i}]") for i, child in reversed(list(enumerate(children))))
+            stack.extend((child, trail.child(f".children[{i}]")) for i, child in reversed(list(enumerate(children))))
         built: list[Node] = []
         for name, parameters, count, where in reversed(order):
             children = tuple(built.pop() for _ in range(count))
