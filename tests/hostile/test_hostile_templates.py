@@ -89,6 +89,14 @@ PROBES = {
 }
 
 
+#: Templates nested past what jinja2's parser or Python's compiler takes: no line to name.
+TOO_DEEP = {
+    "deep-parentheses": ("{{ " + "(" * 5000 + "1" + ")" * 5000 + " }}", "maximum recursion depth exceeded"),
+    "deep-loops": ("{% for a in [1] %}" * 30 + "x" + "{% endfor %}" * 30, "too many statically nested blocks"),
+    "deep-conditions": ("{% if 1 %}" * 200 + "x" + "{% endif %}" * 200, "too many levels of indentation"),
+    "long-sum": ("{{ " + " + ".join(["1"] * 20000) + " }}", "maximum recursion depth exceeded"),
+}
+
 #: The probes also run through `tnetc compile` itself (the others in one process, to save starting one each).
 THROUGH_THE_CLI = ("string-times", "format-width", "nested-loops", "output", "macro-fork")
 
@@ -137,7 +145,7 @@ def templates(folder: Path, body: str) -> Path:
 def rendered(kb_file: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[float, str, Path]]:
     """Every probe rendered in one process under RLIMIT_AS: its seconds, its error, its folder."""
     root = tmp_path_factory.mktemp("probes")
-    folders = {name: templates(root / name, body) for name, (body, _) in PROBES.items()}
+    folders = {name: templates(root / name, body) for name, (body, _) in {**PROBES, **TOO_DEEP}.items()}
     done = _run([sys.executable, "-c", DRIVER, str(kb_file), *map(str, folders.values())])
     assert done.returncode == 0, done.stderr
     found = {}
@@ -154,6 +162,15 @@ def test_a_hostile_template_is_an_error_at_its_line(
     seconds, said, folder = rendered[request.node.callspec.id]
     assert said.startswith(f"{folder / 'manager.j2'}:2: ") and says in said
     assert "MemoryError" not in said
+    assert seconds < 15
+
+
+@pytest.mark.parametrize(("body", "says"), TOO_DEEP.values(), ids=TOO_DEEP.keys())
+def test_a_template_too_deep_to_compile_is_an_error_naming_it(
+    rendered: dict[str, tuple[float, str, Path]], request: pytest.FixtureRequest, body: str, says: str
+) -> None:
+    seconds, said, _ = rendered[request.node.callspec.id]
+    assert said == f"template `manager.j2` nests too deeply to compile: {says}"
     assert seconds < 15
 
 

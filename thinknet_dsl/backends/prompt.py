@@ -263,6 +263,9 @@ class PromptEmitter:
                 raise self._not_found(name, setter) from error
             except jinja2.TemplateError as error:
                 raise _template_problem(error, name) from None
+            except (RecursionError, SyntaxError) as error:  # nested past what jinja2's parser or Python compiles
+                what = error.msg if isinstance(error, SyntaxError) else "maximum recursion depth exceeded"
+                raise TemplateProblem(f"template `{name}` nests too deeply to compile: {what}", name) from None
         return self._loaded[name]
 
     def _not_found(self, name: str, setter: ir.Node | None) -> TemplateProblem:
