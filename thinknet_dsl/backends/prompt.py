@@ -5,9 +5,10 @@ is rendered from jinja2 templates shipped in `thinknet_dsl/templates/` (read thr
 `importlib.resources`), which a user directory may override file by file. Template names are
 paths inside these folders only: a name with `..`, a leading `/`, a backslash or a drive letter
 is refused, and a user's file is read only when its real path is inside the folder, with the size
-limit. Templates run sandboxed with `StrictUndefined`; every template problem becomes a
-`TemplateProblem` naming the template file and line. A prompt holds only the task's
-neighbourhood: the task, its subtasks, their parameters and its examples."""
+limit. Templates run sandboxed with `StrictUndefined`, bounded in what they make and how long they
+take (`sandbox`); every template problem becomes a `TemplateProblem` naming the template file and
+line. A prompt holds only the task's neighbourhood: the task, its subtasks, their parameters and
+its examples."""
 
 from __future__ import annotations
 
@@ -26,6 +27,7 @@ from jinja2.loaders import split_template_path
 from jinja2.sandbox import SandboxedEnvironment
 
 from thinknet_dsl.backends.errors import BackendError
+from thinknet_dsl.backends.sandbox import BoundedEnvironment, TemplateLimit
 from thinknet_dsl.backends.schema import (
     UnknownName,
     find_problem,
@@ -139,15 +141,16 @@ def template_variables() -> frozenset[str]:
 
 
 @lru_cache(maxsize=8)
-def environment(templates: Path | None = None) -> SandboxedEnvironment:
-    """A sandboxed, strict environment: the user's `templates` directory first, then the package's.
+def environment(templates: Path | None = None) -> BoundedEnvironment:
+    """A sandboxed, strict environment bounded in size and work (`sandbox.BoundedEnvironment`): the
+    user's `templates` directory first, then the package's.
 
     One per folder, shared, so that a template is compiled once per process (about 20 ms), not
     once per emitter; jinja reloads a template whose file changed."""
     loaders: list[jinja2.BaseLoader] = [PackageTemplates()]
     if templates is not None:
         loaders.insert(0, FolderTemplates(templates))
-    return SandboxedEnvironment(
+    return BoundedEnvironment(
         loader=jinja2.ChoiceLoader(loaders),
         undefined=jinja2.StrictUndefined,
         autoescape=False,
@@ -177,6 +180,8 @@ def _template_problem(error: Exception, name: str) -> TemplateProblem:
         text = f"template `{error.name}` not found"
     elif isinstance(error, jinja2.UndefinedError):
         text = f"{error.message}; templates receive {', '.join(sorted(TEMPLATE_VARIABLES))}"
+    elif isinstance(error, TemplateLimit):
+        text = str(error)
     else:
         text = f"{type(error).__name__}: {error}"
     if file is None:
@@ -304,6 +309,9 @@ class PromptEmitter:
                 raise self._not_found(name, setter) from error
             except jinja2.TemplateError as error:
                 raise _template_problem(error, name) from None
+            except (RecursionError, SyntaxError) as error:  # nested past what jinja2's parser or Python compiles
+                what = error.msg if isinstance(error, SyntaxError) else "maximum recursion depth exceeded"
+                raise TemplateProblem(f"template `{name}` nests too deeply to compile: {what}", name) from None
         return self._loaded[name]
 
     @staticmethod
