@@ -85,15 +85,27 @@ def test_a_bare_sequence_of_20000_steps_of_a_right_recursive_task(kb_file: Path,
     assert seconds < 120 and peak < 600_000_000
 
 
-def test_a_run_file_whose_tree_is_20000_levels_deep(kb_file: Path, tmp_path: Path) -> None:
+def _deep_run_file(path: Path, levels: int) -> Path:
     leaf = json.dumps(STEP)
     chain = '{"task": "Chain", "parameters": {"t": "a"}, "children": [' + leaf
-    plan = tmp_path / "run.json"
-    plan.write_text('{"tree": ' + (chain + ", ") * (STEPS - 1) + chain + "]}" * STEPS + "}", encoding="utf-8")
-    code, out, err, seconds, peak = verify(kb_file, plan)
+    path.write_text('{"tree": ' + (chain + ", ") * (levels - 1) + chain + "]}" * levels + "}", encoding="utf-8")
+    return path
+
+
+def test_a_run_file_whose_tree_is_9000_levels_deep(kb_file: Path, tmp_path: Path) -> None:
+    """As deep as a plan file may nest (`MAX_PLAN_DEPTH` JSON levels, two per tree level)."""
+    levels = 9_000
+    code, out, err, seconds, peak = verify(kb_file, _deep_run_file(tmp_path / "run.json", levels))
     assert code == 0, err
-    assert f"is valid for problem `long`: all {STEPS} steps run" in out and "the tree fits the knowledge base" in out
+    assert f"is valid for problem `long`: all {levels} steps run" in out and "the tree fits the knowledge base" in out
     assert seconds < 120 and peak < 1_000_000_000
+
+
+def test_a_run_file_whose_tree_is_20000_levels_deep_is_refused_at_the_bound(kb_file: Path, tmp_path: Path) -> None:
+    code, out, err, seconds, peak = verify(kb_file, _deep_run_file(tmp_path / "run.json", STEPS))
+    assert code == 2 and "Traceback" not in err
+    assert "nested deeper than 20000 levels" in err + out
+    assert seconds < 60 and peak < 1_000_000_000
 
 
 def _chain(kb_file: Path, steps: int) -> tuple[Node, int, int]:
