@@ -15,6 +15,16 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 NODE_TOOLS = Path(__file__).parent / "node"
 
 
+@pytest.fixture(autouse=True)
+def own_user_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """A fresh `XDG_CACHE_HOME` for every test (and the commands it runs), so that no test reads
+    or writes the user's real cache or key; `TNETC_CACHE_DIR` is unset for the same reason."""
+    folder = tmp_path_factory.mktemp("xdg")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(folder))
+    monkeypatch.delenv("TNETC_CACHE_DIR", raising=False)
+    return folder
+
+
 def missing(message: str) -> None:
     """A tool a test needs is not installed: skip here, fail in CI (CI=true), where `.ci/run` installs it."""
     if os.environ.get("CI"):

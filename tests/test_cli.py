@@ -84,10 +84,11 @@ def test_check_missing_file_is_a_usage_error(run) -> None:
     assert "Traceback" not in result.output
 
 
-def test_check_uses_and_refreshes_the_cache(run, tmp_path: Path) -> None:
+def test_check_uses_and_refreshes_the_cache(run, tmp_path: Path, own_user_cache: Path) -> None:
     kb = write(tmp_path / "kb.tnet", BROKEN)
     assert run("check", "kb.tnet").exit_code == 1
-    assert any((tmp_path / ".tnetc_cache").glob("*.pickle"))
+    assert any((own_user_cache / "tnetc").glob("*.diagnostics.json"))
+    assert not (tmp_path / ".tnetc_cache").exists()  # the working tree is left alone
     assert run("check", "kb.tnet").exit_code == 1
     write(kb, BROKEN.replace("PickPrt", "PickPart"))
     assert run("check", "kb.tnet").exit_code == 0

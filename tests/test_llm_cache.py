@@ -36,6 +36,13 @@ def ask(llm: CachedLLM, *requests: Request) -> list[Reply]:
     return asyncio.run(go())
 
 
+def payload(entry: Path) -> dict:
+    """The JSON an entry holds below its signature line."""
+    signature, body = entry.read_text(encoding="utf-8").split("\n", 1)
+    assert signature.startswith("tnetc-cache-1 ")
+    return json.loads(body)
+
+
 def test_an_identical_request_is_answered_from_the_cache(tmp_path):
     with OpenAIStub([reply('{"n": 1}'), reply('{"n": 2}')]) as stub:
         llm = cached(stub, tmp_path)
@@ -46,7 +53,7 @@ def test_an_identical_request_is_answered_from_the_cache(tmp_path):
     assert not first.cached and second.cached and third.cached
     assert first.text == second.text == third.text == '{"n": 1}'
     assert second.usage == first.usage and second.model == first.model
-    entry = json.loads(llm.entry_path(REQUEST).read_text(encoding="utf-8"))
+    entry = payload(llm.entry_path(REQUEST))
     assert entry["reply"]["text"] == '{"n": 1}' and entry["request"]["messages"][0]["content"] == "Expand Assemble."
 
 
@@ -85,7 +92,7 @@ def test_entries_are_written_whole_without_temporary_files(tmp_path):
         ask(llm, *[replace(REQUEST, temperature=t / 10) for t in range(5)])
     files = [p for p in tmp_path.rglob("*") if p.is_file()]
     assert len(files) == 5 and all(p.suffix == ".json" for p in files)
-    assert all(json.loads(p.read_text(encoding="utf-8"))["key"] == p.stem for p in files)
+    assert all(payload(p)["key"] == p.stem for p in files)
 
 
 def test_identical_requests_in_flight_make_one_call(tmp_path):

@@ -39,7 +39,8 @@ cache_options = [
         "--cache-dir",
         type=click.Path(file_okay=False, path_type=Path),
         default=None,
-        help="Where to keep the cache of resolved files (default: .tnetc_cache, or $TNETC_CACHE_DIR).",
+        help="Where to keep the cache of resolved files "
+        "(default: $TNETC_CACHE_DIR, else $XDG_CACHE_HOME/tnetc, else ~/.cache/tnetc).",
     ),
     click.option("--no-cache", is_flag=True, help="Neither read nor write the cache."),
 ]
@@ -125,11 +126,12 @@ def _emit_text(text: str, out: Path | None) -> None:
 def _cache_dir(cache_dir: Path | None, no_cache: bool) -> Path | None:
     import os
 
-    from thinknet_dsl.compiler import DEFAULT_CACHE_DIR
+    from thinknet_dsl.usercache import default_folder
 
     if no_cache or os.environ.get("TNETC_NO_CACHE"):
         return None
-    return cache_dir or Path(os.environ.get("TNETC_CACHE_DIR") or DEFAULT_CACHE_DIR)
+    named = cache_dir or os.environ.get("TNETC_CACHE_DIR")
+    return Path(named) if named else default_folder()
 
 
 class _Commands(click.Group):

@@ -1,26 +1,29 @@
 """The front end as one call: load (parse + resolve), check, with a content-hash cache.
 
 `compile_file` is what every command and backend starts from. A cache entry holds the
-resolved knowledge base and its diagnostics, keyed by the root path and valid while the
-SHA-256 of every file it read is unchanged (as ruff and mypy keep theirs).
+diagnostics and (apart, read only when needed) the resolved knowledge base, keyed by the root
+path and valid while the SHA-256 of every file it read is unchanged (as ruff and mypy keep
+theirs). Entries are JSON, signed with the user's key and validated when read (`usercache`):
+one that is planted, forged, stale or malformed is a miss, never code that runs.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
-import pickle
 from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
 
-from thinknet_dsl import collector
-from thinknet_dsl.diagnostics import Diagnostic, has_errors
+from pydantic import BaseModel, ConfigDict
+
+from thinknet_dsl import collector, fileio
+from thinknet_dsl.diagnostics import CODES, Diagnostic, has_errors
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.resolve import display_path, load
 from thinknet_dsl.syntax.parse import grammar_text
-
-DEFAULT_CACHE_DIR = Path(".tnetc_cache")
+from thinknet_dsl.usercache import CacheFolder
 
 
 class Compilation:
@@ -59,61 +62,79 @@ def _fingerprint() -> str:
     return hashlib.sha256("\n".join([version, grammar_text(), *stamps]).encode()).hexdigest()
 
 
-def _entry_paths(cache_dir: Path, root: Path) -> tuple[Path, Path]:
-    """The entry's two files: the file hashes with the diagnostics, and the IR."""
+class _Head(BaseModel):
+    """An entry's small file: the SHA-256 of every file read, and the diagnostics."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+
+    hashes: dict[str, str]
+    diagnostics: list[Diagnostic]
+
+
+def _entry_names(root: Path) -> tuple[str, str]:
+    """The entry's two files: the head (file hashes and diagnostics), and the IR."""
     key = hashlib.sha256(f"{_fingerprint()}\n{os.path.abspath(root)}\n{Path.cwd()}".encode()).hexdigest()[:32]
-    return cache_dir / f"{key}.diagnostics.pickle", cache_dir / f"{key}.ir.pickle"
+    return f"{key}.diagnostics.json", f"{key}.ir.json"
 
 
 def _file_hash(path: str) -> str | None:
     try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        return hashlib.sha256(fileio.read_bytes(path)).hexdigest()
     except OSError:
         return None
-
-
-def _unpickle(path: Path) -> object:
-    with collector.paused():
-        return pickle.loads(path.read_bytes())
 
 
 def _digest(hashes: dict[str, str]) -> str:
     return hashlib.sha256(repr(sorted(hashes.items())).encode()).hexdigest()
 
 
-def _lookup(head: Path, body: Path, root: Path) -> Compilation | None:
-    try:
-        hashes, diagnostics = _unpickle(head)
-    except Exception:  # a missing, stale, truncated or foreign entry is simply a miss
+def _read_head(folder: CacheFolder, name: str) -> _Head | None:
+    payload = folder.read(name)
+    if payload is None:
         return None
-    if not body.exists() or any(_file_hash(path) != digest for path, digest in hashes.items()):
+    try:
+        head = _Head.model_validate_json(payload)
+    except ValueError:  # signed by this user, yet malformed: a miss
+        return None
+    return head if all(d.code in CODES for d in head.diagnostics) else None
+
+
+def _lookup(folder: CacheFolder, names: tuple[str, str], root: Path) -> Compilation | None:
+    head = _read_head(folder, names[0])
+    if head is None or any(_file_hash(path) != digest for path, digest in head.hashes.items()):
         return None
 
     def read_ir() -> ir.KnowledgeBase:
-        try:
-            digest, kb = _unpickle(body)
-            if digest == _digest(hashes):
-                return kb
-        except Exception:  # overwritten meanwhile by a run over other contents: resolve anew
-            pass
+        # Signed for these file hashes: an IR a run over other contents wrote meanwhile is a miss.
+        payload = folder.read(names[1], context=_digest(head.hashes))
         with collector.paused():
+            if payload is not None:
+                with contextlib.suppress(ValueError):  # signed by this user, yet malformed: resolve anew
+                    return ir.KnowledgeBase.model_validate_json(payload, strict=True)
             return load(root).kb
 
-    return Compilation(read_ir, diagnostics, from_cache=True)
+    return Compilation(read_ir, list(head.diagnostics), from_cache=True)
 
 
-def _store(head: Path, body: Path, hashes: dict[str, str], compilation: Compilation) -> None:
+def _ir_json(kb: ir.KnowledgeBase) -> bytes | None:
+    """The IR as JSON (spans as lists), or None when it nests too deep for JSON. Duck-typed
+    serialisation fails at once there, where a union's serialiser would retry each member at
+    each level, which takes exponential time."""
     try:
-        head.parent.mkdir(parents=True, exist_ok=True)
-        (head.parent / ".gitignore").write_text("*\n")
-        # The IR first: an entry is valid once its head is in place, and each file lands whole.
-        ir_value = (_digest(hashes), compilation.kb)
-        for path, value in ((body, ir_value), (head, (hashes, compilation.diagnostics))):
-            with collector.paused():
-                data = pickle.dumps(value, protocol=5)
-            temporary = path.with_suffix(f".{os.getpid()}.tmp")
-            temporary.write_bytes(data)
-            temporary.replace(path)
+        with collector.paused():
+            return kb.model_dump_json(serialize_as_any=True).encode()
+    except ValueError:
+        return None
+
+
+def _store(folder: CacheFolder, names: tuple[str, str], hashes: dict[str, str], compilation: Compilation) -> None:
+    """The IR first (unless too deep: then it is resolved again when needed), then the head: an
+    entry is valid once its head is in place."""
+    try:
+        folder.keep_out_of_git()
+        if (body := _ir_json(compilation.kb)) is not None:
+            folder.write(names[1], body, context=_digest(hashes))
+        folder.write(names[0], _Head(hashes=hashes, diagnostics=compilation.diagnostics).model_dump_json().encode())
     except OSError:
         pass  # a read-only or full disk costs speed, never correctness
 
@@ -122,7 +143,7 @@ def compile_file(path: Path, cache_dir: Path | None = None) -> Compilation:
     """Parse, resolve and check `path` and its imports; `cache_dir=None` disables caching."""
     from thinknet_dsl.check import check
 
-    entry = _entry_paths(cache_dir, path) if cache_dir else None
+    entry = (CacheFolder(cache_dir), _entry_names(path)) if cache_dir else None
     if entry and (hit := _lookup(*entry, path)):
         return hit
     with collector.paused():

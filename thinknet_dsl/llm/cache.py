@@ -2,8 +2,10 @@
 
 An entry is `FOLDER/ab/abcdef….json`, named by `request_key(request, llm.name)` (model, messages,
 schema, temperature, max tokens). A hit is answered without a call (`Reply.cached` is true);
-identical requests in flight at once make one call. Entries are written atomically (a temporary
-file, then a rename); an unreadable or corrupt entry is a miss and is overwritten.
+identical requests in flight at once make one call. An entry is used only if this user's key
+signed it and it is well-formed JSON of the right shape (`usercache`): a planted, forged, corrupt
+or unreadable one is a miss and is overwritten. A repository's recorded runs are used only when
+named as a replay (`replay:`).
 """
 
 from __future__ import annotations
@@ -11,13 +13,15 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
-import os
-import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
 
+from pydantic import TypeAdapter
+
+from thinknet_dsl.fileio import load_json
 from thinknet_dsl.llm.base import LLM, Reply, Request, request_key
+from thinknet_dsl.usercache import CacheFolder
 
 log = logging.getLogger("thinknet_dsl.llm")
 
@@ -28,6 +32,7 @@ class CachedLLM:
     def __init__(self, inner: LLM, folder: str | Path) -> None:
         self.inner = inner
         self.folder = Path(folder)
+        self._entries = CacheFolder(self.folder)
         self.name = inner.name
         self._pending: dict[str, asyncio.Future[Reply]] = {}
 
@@ -36,7 +41,7 @@ class CachedLLM:
 
     def entry_path(self, request: Request) -> Path:
         """Where the reply to `request` is (or would be) kept."""
-        return self._path(request_key(request, self.name))
+        return self.folder / _name(request_key(request, self.name))
 
     async def complete(self, request: Request) -> Reply:
         started = time.perf_counter()
@@ -56,33 +61,33 @@ class CachedLLM:
     async def aclose(self) -> None:
         await self.inner.aclose()
 
-    def _path(self, key: str) -> Path:
-        return self.folder / key[:2] / f"{key}.json"
-
     async def _fetch(self, key: str, request: Request) -> Reply:
         reply = await self.inner.complete(request)
         self._write(key, request, reply)
         return reply
 
     def _read(self, key: str) -> Reply | None:
-        try:
-            entry = json.loads(self._path(key).read_text(encoding="utf-8"))
-            reply = Reply.from_dict(entry["reply"])
-        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        payload = self._entries.read(_name(key))
+        if payload is None:
             return None
-        return reply if entry.get("key") == key and isinstance(reply.text, str) else None
+        try:
+            entry = load_json(payload)
+            if isinstance(entry, dict) and entry.get("key") == key:
+                return _REPLY.validate_python(entry.get("reply"))
+        except ValueError:  # signed by this user, yet malformed: a miss
+            pass
+        return None
 
     def _write(self, key: str, request: Request, reply: Reply) -> None:
-        path = self._path(key)
         entry = {"key": key, "llm": self.name, "request": request.to_dict(), "reply": reply.to_dict()}
-        temporary = None
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.NamedTemporaryFile("w", encoding="utf-8", dir=path.parent, suffix=".tmp", delete=False) as f:
-                temporary = Path(f.name)
-                json.dump(entry, f, ensure_ascii=False)
-            os.replace(temporary, path)
+            self._entries.write(_name(key), json.dumps(entry).encode())
         except OSError as error:
-            if temporary is not None:
-                temporary.unlink(missing_ok=True)
-            log.warning("cannot write the LLM cache entry %s: %s", path, error)
+            log.warning("cannot write the LLM cache entry %s: %s", self.folder / _name(key), error)
+
+
+_REPLY = TypeAdapter(Reply)
+
+
+def _name(key: str) -> str:
+    return f"{key[:2]}/{key}.json"

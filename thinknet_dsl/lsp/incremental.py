@@ -25,16 +25,15 @@ _PLAIN = frozenset({str, int, float, bool, type(None), list, dict})
 
 
 def _moved(value: object, lines: int) -> object:
-    """`value` with every span in it `lines` lines further down (nodes are rebuilt as pickle
-    rebuilds them: without validating again)."""
+    """`value` with every span in it `lines` lines further down (nodes are rebuilt without
+    validating again)."""
     if type(value) in _PLAIN:
         return value
     if isinstance(value, ir.Span):
         return value._replace(line=value.line + lines, end_line=value.end_line + lines)
     if isinstance(value, tuple):
         return tuple([_moved(v, lines) for v in value])
-    restore, (cls, values) = value.__reduce_ex__(5)  # an IR node
-    return restore(cls, tuple([_moved(v, lines) for v in values]))
+    return ir.rebuild(type(value), [_moved(v, lines) for v in value.__dict__.values()])
 
 
 def _moved_result(result: ParseResult, lines: int) -> ParseResult:

@@ -9,6 +9,7 @@ names in a `KnowledgeBase` without error diagnostics resolve.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any, Literal, NamedTuple
 
 from pydantic import BaseModel, ConfigDict, Field, GetCoreSchemaHandler
@@ -19,7 +20,8 @@ class Span(NamedTuple):
     """A region of a source file; lines and columns are 1-based, the end exclusive.
 
     A named tuple rather than a model: the parser makes one per node, and pydantic checks
-    it by `isinstance` alone. It serialises as an object with these five fields.
+    it by `isinstance` alone. It serialises as an object with these five fields; from JSON it
+    is also read as the list of them, which the compile cache writes (`serialize_as_any`).
     """
 
     file: str
@@ -43,8 +45,11 @@ class Span(NamedTuple):
         from_json = core_schema.no_info_after_validator_function(
             lambda data: cls(**data), core_schema.typed_dict_schema(fields)
         )
+        from_list = core_schema.no_info_after_validator_function(
+            cls._make, core_schema.tuple_schema([fields[name]["schema"] for name in cls._fields])
+        )
         return core_schema.json_or_python_schema(
-            json_schema=from_json,
+            json_schema=core_schema.union_schema([from_json, from_list]),
             python_schema=core_schema.union_schema([core_schema.is_instance_schema(cls), from_json]),
             serialization=core_schema.plain_serializer_function_ser_schema(lambda span: span._asdict()),
         )
@@ -61,14 +66,10 @@ class Node(BaseModel):
     def kind(self) -> str:
         return type(self).__name__.lower()
 
-    def __reduce_ex__(self, protocol: object) -> tuple:
-        # Pickle a node as its class and field values: the cache stores hundreds of thousands
-        # of nodes, and pydantic's generic state is several times slower to write and read.
-        return (_restore, (type(self), tuple(self.__dict__.values())))
 
-
-def _restore(cls: type[Node], values: tuple) -> Node:
-    """Rebuild a pickled node without validating it again (it was valid when pickled)."""
+def rebuild(cls: type[Node], values: Iterable[object]) -> Node:
+    """A `cls` node with these field values (in field order) without validating them again: for
+    values taken from a valid node (the language server moves spans so)."""
     node = cls.__new__(cls)
     object.__setattr__(node, "__dict__", dict(zip(cls.__pydantic_fields__, values, strict=True)))
     object.__setattr__(node, "__pydantic_fields_set__", set())
