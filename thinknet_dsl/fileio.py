@@ -16,6 +16,7 @@ import os
 import re
 import stat
 import tempfile
+from itertools import accumulate
 from pathlib import Path
 from typing import Any
 
@@ -119,27 +120,20 @@ class JSONLimitError(ValueError):
     """JSON that is valid but exceeds a bound (size, nesting, integer digits)."""
 
 
+#: A JSON string (or an unterminated one, to the end), skipped whole at C speed.
+_STRING = re.compile(r'"[^"\\]*(?:\\.[^"\\]*)*"?')
+#: Everything but brackets, once strings are gone.
+_NOT_BRACKET = re.compile(r"[^\[\]{}]+")
+
+
 def _check_depth(text: str, limit: int) -> None:
     """Raise `JSONLimitError` when brackets outside strings nest deeper than `limit`; linear, and
     done before parsing so that no parser or later walker recurses without bound."""
-    depth = 0
-    in_string = escaped = False
-    for index, char in enumerate(text):
-        if in_string:
-            if escaped:
-                escaped = False
-            elif char == "\\":
-                escaped = True
-            elif char == '"':
-                in_string = False
-        elif char == '"':
-            in_string = True
-        elif char in "[{":
-            depth += 1
-            if depth > limit:
-                raise JSONLimitError(f"nested deeper than {limit} levels (at character {index + 1})")
-        elif char in "]}":
-            depth -= 1
+    brackets = _NOT_BRACKET.sub("", _STRING.sub("", text))
+    depths = accumulate(1 if char in "[{" else -1 for char in brackets)
+    for index, depth in enumerate(depths):
+        if depth > limit:
+            raise JSONLimitError(f"nested deeper than {limit} levels (at bracket {index + 1})")
 
 
 def _parse_int(digits: str) -> int:
