@@ -373,6 +373,18 @@ CASES = [
         "object `screw` has count 0",
     ),
     Case(
+        "TN406",
+        "problem p { objects { »screw: part[100000000] }; goal { holding(screw_1) } }",
+        "problem p { objects { screw: part[10000] }; goal { holding(screw_1) } }",
+        "object `screw` counts 100,000,000 objects, over the limit of 10,000",
+    ),
+    Case(
+        "TN406-problem",
+        "problem »p { objects { a, b, c, d, e, f: part[9000] }; goal { holding(a_1) } }",
+        "problem p { objects { a, b, c, d, e: part[9000] }; goal { holding(a_1) } }",
+        "problem `p` has 54,000 objects, over the limit of 50,000",
+    ),
+    Case(
         "TN404",
         "problem »p { objects { cup: part }; init { holding(cup) } }",
         "problem p { objects { cup: part }; init { holding(cup) }; goal { not holding(cup) } }",
@@ -568,7 +580,7 @@ def test_unbound_arguments_and_counted_objects_are_accepted(tmp_path: Path) -> N
     """
     started = time.perf_counter()
     diagnostics, _ = diagnose(tmp_path, source)
-    assert diagnostics == []
+    assert [d.code for d in diagnostics] == ["TN406"]  # over the limit, but its uses are fine
     assert time.perf_counter() - started < 5  # a count is never expanded
 
 

@@ -11,6 +11,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import StrEnum
 
+from thinknet_dsl import limits
 from thinknet_dsl.model.ir import Span
 
 
@@ -55,6 +56,11 @@ CODES: dict[str, Code] = _codes(
     ("TN104", "duplicate-statement", E, "A statement that may appear once appears twice."),
     ("TN105", "misplaced-statement", E, "A statement that does not belong in this block."),
     ("TN106", "invalid-escape", W, "A string contains an unknown escape sequence."),
+    ("TN107", "nesting-too-deep", E, f"Brackets nest deeper than {limits.MAX_NESTING} levels."),
+    ("TN108", "string-too-long", E, f"A string literal is longer than {limits.MAX_STRING_CHARS:,} characters."),
+    ("TN109", "number-too-long", E, f"A number literal has more than {limits.MAX_NUMBER_DIGITS} digits."),
+    ("TN110", "too-many-errors", E, f"Over {limits.MAX_SYNTAX_ERRORS} syntax errors in a file; the rest is not read."),
+    ("TN111", "file-too-long", E, f"A file has over {limits.MAX_TOKENS:,} tokens; it is not read."),
     ("TN201", "undefined-task-word", E, "A name is used as a task word but never declared."),
     ("TN202", "undefined-type", E, "A type is used but never declared, or is malformed."),
     ("TN203", "undefined-predicate", E, "A predicate is used but never declared."),
@@ -86,6 +92,7 @@ CODES: dict[str, Code] = _codes(
     ("TN403", "invalid-count", E, "An object count must be at least 1."),
     ("TN404", "empty-goal", W, "A problem declares no goal."),
     ("TN405", "text-in-state", E, "A predicate parameter must have an object type."),
+    ("TN406", "too-many-objects", E, "A counted object or a problem declares more objects than tnetc handles."),
     ("TN501", "example-breaks-pattern", E, "An example's output fits none of its task's sequences."),
     ("TN502", "example-bad-input", E, "An example's input does not fit the task's parameters."),
     ("TN503", "example-bad-argument", E, "An example's output step is not a subtask or has a bad argument."),

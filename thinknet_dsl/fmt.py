@@ -1,5 +1,7 @@
 """`tnetc fmt`: rewrite `.tnet` files in the canonical layout, or say which would change.
 
+The canonical layout ends every line with LF: a file with CR or CRLF line ends is rewritten.
+
 Exit codes: 0 nothing to do (or all rewritten), 1 a file would change (`--check`, `--diff`) or
 has syntax errors, 2 a usage or I/O problem.
 """
@@ -16,6 +18,7 @@ import click
 from thinknet_dsl import render
 from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE
 from thinknet_dsl.syntax.format import FormatError, format_source
+from thinknet_dsl.syntax.lines import lines_with_ends, split_lines
 
 STDIN = "-"
 
@@ -32,12 +35,12 @@ def tnet_files(paths: tuple[Path, ...]) -> Iterator[Path]:
 
 def unified_diff(before: str, after: str, name: str) -> str:
     """`git diff`-style differences from `before` to `after`, both named `name`."""
-    lines = difflib.unified_diff(before.splitlines(keepends=True), after.splitlines(keepends=True), name, name)
+    lines = difflib.unified_diff(lines_with_ends(before), lines_with_ends(after), name, name)
     return "".join(line if line.endswith("\n") else line + "\n\\ No newline at end of file\n" for line in lines)
 
 
 def _report(error: FormatError, text: str, name: str) -> None:
-    source = text.splitlines()
+    source = split_lines(text)
     click.echo(render.text(error.diagnostics, lambda path: source if path == name else None), err=True, nl=False)
 
 
@@ -76,7 +79,7 @@ def fmt(paths: tuple[Path, ...], check: bool, show_diff: bool) -> None:
     changed, unchanged, broken, unreadable = [], 0, 0, 0
     for path in tnet_files(paths):
         try:
-            text = path.read_text(encoding="utf-8")
+            text = path.read_bytes().decode("utf-8")  # line ends as they are, to see CRs
             formatted = format_source(text, str(path))
         except FormatError as error:
             _report(error, text, str(path))
@@ -96,7 +99,7 @@ def fmt(paths: tuple[Path, ...], check: bool, show_diff: bool) -> None:
             click.echo(f"would reformat {path}")
         else:
             try:
-                path.write_text(formatted, encoding="utf-8")
+                path.write_text(formatted, encoding="utf-8", newline="")
             except OSError as error:
                 click.echo(f"error: cannot write {path}: {error.strerror or error}", err=True)
                 changed.pop()

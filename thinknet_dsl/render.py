@@ -11,19 +11,22 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from thinknet_dsl.diagnostics import CODES, Diagnostic
+from thinknet_dsl.syntax.lines import split_lines
 
 #: Returns the lines of a source file, or None when it cannot be read.
 SourceLines = Callable[[str], list[str] | None]
+#: The widest source line an excerpt shows; a longer one is cut around the finding.
+EXCERPT_WIDTH = 160
 
 
 def disk_lines() -> SourceLines:
-    """A memoising reader of source files from disk."""
+    """A memoising reader of source files from disk, split into lines as the lexer counts them."""
     cache: dict[str, list[str] | None] = {}
 
     def read(path: str) -> list[str] | None:
         if path not in cache:
             try:
-                cache[path] = Path(path).read_text(encoding="utf-8-sig").splitlines()
+                cache[path] = split_lines(Path(path).read_text(encoding="utf-8-sig"))
             except (OSError, UnicodeDecodeError):
                 cache[path] = None
         return cache[path]
@@ -40,19 +43,31 @@ def concise(diagnostics: Sequence[Diagnostic]) -> str:
     return "".join(f"{_location(d)}: {d.code} [{d.level.value}] {d.message}\n" for d in diagnostics)
 
 
+def _window(text: str, column: int, end: int) -> tuple[str, int, int]:
+    """`text` cut to `EXCERPT_WIDTH` characters around `column` (1-based) when longer, `…` marking
+    each cut; with `column` and `end` (exclusive) moved to the cut text."""
+    if len(text) <= EXCERPT_WIDTH:
+        return text, column, end
+    left = max(0, min(column - 1 - EXCERPT_WIDTH // 4, len(text) - EXCERPT_WIDTH))
+    right = left + EXCERPT_WIDTH
+    shift = (1 if left else 0) - left
+    shown = ("…" if left else "") + text[left:right] + ("…" if right < len(text) else "")
+    return shown, column + shift, min(end, right + 1) + shift
+
+
 def _excerpt(d: Diagnostic, lines: SourceLines) -> list[str]:
     span = d.span
     source = lines(span.file) if span else None
     if not span or source is None or not 1 <= span.line <= len(source):
         return []
-    text = source[span.line - 1].expandtabs(1)
-    end = span.end_column if span.end_line == span.line else len(text) + 1
-    width = max(1, min(end, len(text) + 1) - span.column)
+    line = source[span.line - 1].expandtabs(1)
+    text, column, end = _window(line, span.column, span.end_column if span.end_line == span.line else len(line) + 1)
+    width = max(1, min(end, len(text) + 1) - column)
     gutter = " " * len(str(span.line))
     return [
         f"{gutter} |",
         f"{span.line} | {text}",
-        f"{gutter} | {' ' * (span.column - 1)}{'^' * width}",
+        f"{gutter} | {' ' * (column - 1)}{'^' * width}",
     ]
 
 

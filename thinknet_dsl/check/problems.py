@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
+from thinknet_dsl import limits
 from thinknet_dsl.check.context import Context, Scope, literal_fits, literal_kind, object_scope, rule, span_of
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
@@ -173,6 +174,52 @@ def empty_goal(ctx: Context) -> Iterator[Diagnostic]:
                 f"problem `{problem.name}` declares no goal",
                 problem.span,
                 help="add `goal { ... }` with the atoms that must hold at the end",
+            )
+
+
+@rule("TN406")
+def too_many_objects(ctx: Context) -> Iterator[Diagnostic]:
+    """A counted object or a problem declares more objects than tnetc handles.
+
+    ## What it does
+    Checks that a counted object (`screw: part[N]`) declares at most 10,000 objects and a
+    problem at most 50,000, its counted ones included (`MAX_COUNTED_OBJECTS` and
+    `MAX_PROBLEM_OBJECTS` in `thinknet_dsl/limits.py`). The check counts without listing them.
+
+    ## Why is this bad?
+    Prompts, reply schemas, PDDL, plans and the simulator list a problem's objects one by one:
+    `part[100000000]` would take minutes and gigabytes to compile, and no LLM or planner could
+    use it. A command that needs the knowledge base stops at this error instead.
+
+    ## Example
+    ```tnet
+    problem kit { objects { screw: part[20000] }; goal { holding(screw[1]) } }
+    ```
+
+    ## Use instead
+    ```tnet
+    problem kit { objects { screw: part[200] }; goal { holding(screw[1]) } }
+    ```
+    """
+    for problem in ctx.kb.problems.values():
+        total, over = 0, False
+        for decl in problem.objects:
+            count = 1 if decl.count is None else max(decl.count, 0)
+            total += count
+            if count > limits.MAX_COUNTED_OBJECTS:
+                over = True
+                yield Diagnostic(
+                    "TN406",
+                    f"object `{decl.name}` counts {count:,} objects, over the limit of {limits.MAX_COUNTED_OBJECTS:,}",
+                    decl.span,
+                    help=f"count at most {limits.MAX_COUNTED_OBJECTS:,}: a problem needs only the objects it uses",
+                )
+        if total > limits.MAX_PROBLEM_OBJECTS and not over:
+            yield Diagnostic(
+                "TN406",
+                f"problem `{problem.name}` has {total:,} objects, over the limit of {limits.MAX_PROBLEM_OBJECTS:,}",
+                problem.span,
+                help="split it into smaller problems with only the objects each uses",
             )
 
 

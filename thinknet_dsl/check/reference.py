@@ -109,6 +109,92 @@ _OTHER_DOCS = {
         ## Use instead
         Write `\\\\` for a backslash; the escapes are `\\" \\\\ \\n \\t \\r \\0 \\/ \\uXXXX`.
     """,
+    "TN107": """
+        ## What it does
+        Reports brackets nested deeper than 64 levels (`MAX_NESTING` in `thinknet_dsl/limits.py`):
+        `(` of patterns, calls and parameters, `[` of lists and list types, `{` of bodies, all
+        counted together. The error is at the first bracket past the limit; the declaration that
+        holds it is left out.
+
+        ## Why is this bad?
+        No knowledge base needs it, and the checks, the formatter and the JSON output walk nested
+        values recursively: 5,000 nested lists would exhaust the stack.
+
+        ## Example
+        ```tnet
+        task Tidy { subtasks Pick; sequence ((((Pick)*)*)*)* }   // and so on, 65 levels deep
+        ```
+
+        ## Use instead
+        ```tnet
+        task Tidy { subtasks Pick; sequence Pick* }   // give a deep part a task of its own
+        ```
+    """,
+    "TN108": """
+        ## What it does
+        Reports a string literal longer than 1,000,000 characters, its quotes included
+        (`MAX_STRING_CHARS` in `thinknet_dsl/limits.py`). The declaration that holds it is left out.
+
+        ## Why is this bad?
+        Strings are descriptions, rules and prompts: each is copied into prompts, reply schemas
+        and run files, so a 10 MB string costs gigabytes of memory. No model reads that much.
+
+        ## Example
+        ```tnet
+        domain kitchen "Put the dishes away. ..."   // a million characters more
+        ```
+
+        ## Use instead
+        ```tnet
+        domain kitchen "Put the dishes away."
+        ```
+    """,
+    "TN109": """
+        ## What it does
+        Reports a number literal with more than 100 digits (`MAX_NUMBER_DIGITS` in
+        `thinknet_dsl/limits.py`). The declaration that holds it is left out.
+
+        ## Why is this bad?
+        No count, bound or property needs it, and Python refuses to read an integer of more than
+        4,300 digits.
+
+        ## Example
+        ```tnet
+        robot arm { limit payload 1200000000000000000000000000000000000000 }   // and 70 digits more
+        ```
+
+        ## Use instead
+        ```tnet
+        robot arm { limit payload 12 }   // kilograms
+        ```
+    """,
+    "TN110": """
+        ## What it does
+        After 100 syntax errors in a file (`MAX_SYNTAX_ERRORS` in `thinknet_dsl/limits.py`),
+        reports where the parser stopped: the rest of the file is not read, and the names it
+        seems to declare are not reported as undefined where they are used.
+
+        ## Why is this bad?
+        A file with that many errors is seldom `.tnet` text at all (an import of the wrong
+        file); reporting every error would bury the first ones, which matter.
+
+        ## Use instead
+        Fix the first errors, or `import` the right file.
+    """,
+    "TN111": """
+        ## What it does
+        Reports the first token past 100,000 in a file, comments included (`MAX_TOKENS` in
+        `thinknet_dsl/limits.py`, about 30 times the largest example knowledge base). Nothing the
+        file declares is used, its names are not reported as undefined where they are used, and
+        `tnetc lint` reads no suppression comment from it.
+
+        ## Why is this bad?
+        Parsing takes time and the declarations take memory in proportion to the tokens: a file
+        of the size tnetc reads (8 MiB) could otherwise take minutes and gigabytes.
+
+        ## Use instead
+        Split the knowledge base into files that `import` each other.
+    """,
     "TN205": """
         ## What it does
         Reports a name declared twice in one namespace (types, predicates, task words — actions

@@ -84,7 +84,8 @@ def lint(files: Sequence[Path], config: Config, front_end: Callable[[Path], Comp
         checked = [d if d.span else replace(d, span=whole) for d in compilation.diagnostics]
         found.update(dict.fromkeys([*checked, *(d for d in style(kb) if d.span and d.span.file in linted)]))
         starts.update(declaration_starts(kb))
-        read.update(dict.fromkeys(kb.files))
+        unread = {d.span.file for d in compilation.diagnostics if d.code == "TN111" and d.span}  # nor its comments
+        read.update(dict.fromkeys(file for file in kb.files if file not in unread))
     selected = [d for d in found if config.reports(d)]
     suppressions, malformed = _suppressions(starts, read)
     active = [s for s in suppressions if config.enabled(s.code, s.span.file)]

@@ -8,6 +8,8 @@ suppressed: `tnetc compile` would refuse the knowledge base all the same.
 
 from __future__ import annotations
 
+import bisect
+import heapq
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -15,6 +17,7 @@ from dataclasses import dataclass
 from thinknet_dsl.diagnostics import CODES, Diagnostic, Severity, did_you_mean
 from thinknet_dsl.model.ir import Span
 from thinknet_dsl.syntax.comments import Comment, comments
+from thinknet_dsl.syntax.lines import split_lines
 
 UNUSED = "TN600"
 
@@ -59,25 +62,28 @@ class Suppression:
     lines: range
 
 
-def _next_code_line(lines: Sequence[str], after: int) -> int | None:
-    """The 1-based number of the first line after line `after` that is neither blank nor a comment."""
-    for number in range(after + 1, len(lines) + 1):
-        text = lines[number - 1].strip()
-        if text and not text.startswith("//"):
-            return number
-    return None
+def _code_lines(lines: Sequence[str]) -> list[int | None]:
+    """For each 0-based line index `n`, the 1-based number of the first line after line `n + 1`
+    that is neither blank nor a comment (None when there is none); one pass from the end."""
+    found: list[int | None] = [None] * len(lines)
+    for index in range(len(lines) - 1, 0, -1):
+        text = lines[index].strip()
+        found[index - 1] = index + 1 if text and not text.startswith("//") else found[index]
+    return found
 
 
-def _covered(comment: Comment, lines: Sequence[str], starts: Sequence[int]) -> range:
+def _covered(comment: Comment, code_lines: list[int | None], starts: Sequence[int], last: int) -> range:
+    """The lines a suppression comment covers: its own line for one after code; else the next code
+    line, or the whole declaration that starts there (`last` is the file's last line)."""
     if not comment.own_line:
         return range(comment.line, comment.line + 1)
-    target = _next_code_line(lines, comment.line)
+    target = code_lines[comment.line - 1]
     if target is None:
         return range(0)
-    if target not in starts:
+    index = bisect.bisect_left(starts, target)
+    if index == len(starts) or starts[index] != target:
         return range(comment.line + 1, target + 1)
-    following = [start for start in starts if start > target]
-    return range(comment.line + 1, (following[0] if following else len(lines) + 1))
+    return range(comment.line + 1, starts[index + 1] if index + 1 < len(starts) else last + 1)
 
 
 def _finding(span: Span, message: str, help: str | None) -> Diagnostic:
@@ -97,7 +103,8 @@ def read_suppressions(text: str, file: str, starts: Sequence[int]) -> tuple[list
     """The suppressions of a file's `text`, and TN600 findings for malformed ones or unsuppressible codes.
 
     `starts` are the lines where the file's top-level declarations start, in order."""
-    lines = text.splitlines()
+    lines = split_lines(text)
+    code_lines = _code_lines(lines)
     found: list[Suppression] = []
     problems: list[Diagnostic] = []
     for comment in comments(text):
@@ -109,7 +116,7 @@ def read_suppressions(text: str, file: str, starts: Sequence[int]) -> tuple[list
         if not codes:
             problems.append(_finding(whole, "malformed suppression comment", _FORM_HELP))
             continue
-        covered = _covered(comment, lines, starts)
+        covered = _covered(comment, code_lines, starts, len(lines))
         for match in codes:
             start = comment.column + form.start("codes") + match.start()
             span = Span(file, comment.line, start, comment.line, start + len(match[0]))
@@ -126,18 +133,18 @@ def apply_suppressions(
     findings: Iterable[Diagnostic], suppressions: Iterable[Suppression]
 ) -> tuple[list[Diagnostic], list[Diagnostic]]:
     """The findings no suppression covers, and a TN600 finding for each suppression that covered none."""
+    findings = list(findings)
     by_place: dict[tuple[str, str], list[Suppression]] = {}
     for suppression in suppressions:
         by_place.setdefault((suppression.span.file, suppression.code), []).append(suppression)
-    used: set[Suppression] = set()
-    kept: list[Diagnostic] = []
+    waiting: dict[tuple[str, str], list[Diagnostic]] = {}
     for finding in findings:
-        span = finding.span
-        covering = [s for s in by_place.get((span.file, finding.code), []) if span.line in s.lines] if span else []
-        if covering and not finding.is_error:
-            used.update(covering)
-        else:
-            kept.append(finding)
+        if finding.span is not None and not finding.is_error and (finding.span.file, finding.code) in by_place:
+            waiting.setdefault((finding.span.file, finding.code), []).append(finding)
+    used: set[Suppression] = set()
+    covered: set[int] = set()
+    for place, group in waiting.items():
+        covered.update(id(f) for f in _sweep(group, by_place[place], used))
     unused = [
         _finding(
             s.span,
@@ -148,4 +155,27 @@ def apply_suppressions(
         for s in places
         if s not in used
     ]
-    return kept, unused
+    return [f for f in findings if id(f) not in covered], unused
+
+
+def _sweep(findings: list[Diagnostic], suppressions: list[Suppression], used: set[Suppression]) -> list[Diagnostic]:
+    """The findings (of one file and code) that a suppression covers, adding those that cover one
+    to `used`: one pass over both in line order, so many of each take no quadratic time."""
+    ordered = sorted(suppressions, key=lambda s: s.lines.start)
+    active: list[tuple[int, int]] = []  # a heap of (end line, index) of the ranges begun
+    fresh: set[int] = set()  # the active ones not yet used
+    following = 0
+    covered = []
+    for finding in sorted(findings, key=lambda f: f.span.line):
+        line = finding.span.line
+        while following < len(ordered) and ordered[following].lines.start <= line:
+            heapq.heappush(active, (ordered[following].lines.stop, following))
+            fresh.add(following)
+            following += 1
+        while active and active[0][0] <= line:
+            fresh.discard(heapq.heappop(active)[1])
+        if active:
+            covered.append(finding)
+            used.update(ordered[index] for index in fresh)
+            fresh.clear()
+    return covered

@@ -6,20 +6,20 @@ recovery does. When every piece parses, their declarations are exactly the whole
 but a triple-quoted string spans lines, and each piece ends the way a whole declaration does);
 when one fails, the whole-file parse returns the same pieces through its recovery. The exception,
 a triple-quoted string that hides a line starting with a keyword, fails a piece that holds triple
-quotes: then the whole file is parsed as one. Pieces are kept by their text: a piece that an edit
+quotes: then the whole file is parsed as one, as it is when the pieces together reach a bound of a
+whole file (`MAX_TOKENS`, `MAX_SYNTAX_ERRORS`). Pieces are kept by their text: a piece that an edit
 above it only moved is not parsed again, its spans are moved.
 """
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import replace
 
+from thinknet_dsl import limits
 from thinknet_dsl.model import ir
-from thinknet_dsl.syntax import parse
-from thinknet_dsl.syntax.parse import ParseResult, parse_text
+from thinknet_dsl.syntax.lines import normalize
+from thinknet_dsl.syntax.parse import PARSE_FAILURES, ParseResult, parse_text, split_declarations
 
-_SYNTAX_ERRORS = frozenset({"TN101", "TN102", "TN103"})
 #: Values inside IR nodes that hold no span: names, literals, limits and properties.
 _PLAIN = frozenset({str, int, float, bool, type(None), list, dict})
 
@@ -41,7 +41,7 @@ def _moved_result(result: ParseResult, lines: int) -> ParseResult:
     module = _moved(result.module, lines)
     assert isinstance(module, ir.Module)
     diagnostics = [replace(d, span=d.span and _moved(d.span, lines)) for d in result.diagnostics]
-    return ParseResult(module, diagnostics, result.broken_names)
+    return ParseResult(module, diagnostics, result.broken_names, result.tokens)
 
 
 class IncrementalParser:
@@ -53,22 +53,21 @@ class IncrementalParser:
     def parse(self, text: str, path: str = "<string>") -> ParseResult:
         """What `parse_text(text, path)` returns, parsing only the pieces not seen last time (a
         piece that only moved up or down has its spans moved)."""
-        starts = [m.start() for m in parse.DECLARATION_START.finditer(text)]
-        if not starts or starts[0] != 0:
-            starts.insert(0, 0)
-        starts.append(len(text))
+        text = normalize(text)
         known = self._pieces.get(path, {})
         kept: dict[str, tuple[int, ParseResult]] = {}
         results: list[ParseResult] = []
-        line = 1
-        for begin, end in itertools.pairwise(starts):
-            piece = text[begin:end]
+        line, tokens, failed = 1, 0, 0
+        for piece in split_declarations(text):
             first, result = kept.get(piece) or known.get(piece) or (0, None)
             if result is None:
-                result = parse_text("\n" * (line - 1) + piece, path)
+                result = parse_text(piece, path, first_line=line)
             elif first != line:
                 result = _moved_result(result, line - first)
-            if '"""' in piece and any(d.code in _SYNTAX_ERRORS for d in result.diagnostics):
+            broken = any(d.code in PARSE_FAILURES for d in result.diagnostics)
+            tokens, failed = tokens + result.tokens, failed + broken
+            # a triple-quoted string hid a keyword line, or a bound of the whole file is reached
+            if (broken and '"""' in piece) or tokens > limits.MAX_TOKENS or failed >= limits.MAX_SYNTAX_ERRORS:
                 self._pieces[path] = {}
                 return parse_text(text, path)
             kept[piece] = (line, result)
@@ -79,4 +78,5 @@ class IncrementalParser:
             ir.Module(path=path, declarations=tuple(d for r in results for d in r.module.declarations)),
             [d for r in results for d in r.diagnostics],
             {name for r in results for name in r.broken_names},
+            tokens,
         )

@@ -32,6 +32,7 @@ from thinknet_dsl.lsp.workspace import Parses, absolute, check_buffer, workspace
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.resolve import display_path
 from thinknet_dsl.syntax.format import FormatError, format_source
+from thinknet_dsl.syntax.lines import line_indexes, normalize, split_lines
 
 logger = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -123,7 +124,7 @@ class TnetServer(LanguageServer):
     def lines(self, path: Path) -> list[str]:
         """The lines of a file as this request read it (its parse is fresh), else as it is now."""
         entry = self.parses.entries.get(path)
-        return (entry.text if entry else self.parses.text(path, self.buffers()) or "").split("\n")
+        return split_lines(entry.text if entry else self.parses.text(path, self.buffers()) or "")
 
     def to_range(self, span: ir.Span | None, lines: list[str]) -> lsp.Range:
         if span is None:
@@ -139,7 +140,7 @@ class TnetServer(LanguageServer):
     def position(self, uri: str, position: lsp.Position) -> tuple[TextDocument, int, int]:
         """The document and the 1-based line and column of a client position."""
         document = self.document(uri)
-        lines = document.source.split("\n")
+        lines = split_lines(document.source)
         copy = lsp.Position(position.line, position.character)  # the codec may change what it is given
         point = self.workspace.position_codec.position_from_client_units(lines, copy)
         return document, point.line + 1, point.character + 1
@@ -189,7 +190,7 @@ class TnetServer(LanguageServer):
         root = absolute(document.path)
         checked = check_buffer(root, self.buffers(), self.parses.parser)
         self.reads[uri] = {absolute(f) for f in checked.files}
-        lines = document.source.split("\n")
+        lines = split_lines(document.source)
         own: list[Diagnostic] = []
         elsewhere: list[Diagnostic] = []
         for diagnostic in checked.diagnostics:
@@ -219,11 +220,12 @@ class TnetServer(LanguageServer):
         for diagnostic in elsewhere:
             if diagnostic.is_error and diagnostic.span is not None:
                 by_file.setdefault(diagnostic.span.file, []).append(diagnostic)
-        imports = [(m, absolute(Path(document.path).parent / m.group(1))) for m in _IMPORT.finditer(document.source)]
+        source = normalize(document.source)
+        imports = [(m, absolute(Path(document.path).parent / m.group(1))) for m in _IMPORT.finditer(source)]
         found = []
         for file, errors in by_file.items():
             match = next((m for m, path in imports if path == absolute(file)), imports[0][0] if imports else None)
-            line = document.source.count("\n", 0, match.start()) if match else 0
+            line = source.count("\n", 0, match.start()) if match else 0
             found.append(
                 lsp.Diagnostic(
                     range=lsp.Range(lsp.Position(line, 0), lsp.Position(line, len(lines[line]) if match else 0)),
@@ -269,7 +271,9 @@ def _shown(document: TextDocument) -> str:
 
 def _extents(text: str) -> list[int]:
     """The 0-based lines where top-level declarations start, with the line count at the end."""
-    return [text.count("\n", 0, m.start()) for m in DECLARATION_START.finditer(text)] + [text.count("\n") + 1]
+    text = normalize(text)
+    *starts, last = line_indexes(text, [*(m.start() for m in DECLARATION_START.finditer(text)), len(text)])
+    return [*starts, last + 1]
 
 
 def _extent(line: int, starts: list[int], lines: list[str]) -> tuple[int, int]:
@@ -355,7 +359,7 @@ def create_server() -> TnetServer:
         if occurrence is None or node is None:
             return None
         text = describe(occurrence.symbol, node, world)
-        lines = server.document(params.text_document.uri).source.split("\n")
+        lines = split_lines(server.document(params.text_document.uri).source)
         return lsp.Hover(lsp.MarkupContent(lsp.MarkupKind.Markdown, text), server.to_range(occurrence.span, lines))
 
     @server.feature(lsp.TEXT_DOCUMENT_DEFINITION)
@@ -382,7 +386,7 @@ def create_server() -> TnetServer:
         world, occurrence = server.occurrence(params.text_document.uri, params.position)
         if occurrence is None or occurrence.symbol.kind not in RENAMEABLE or not world.definition(occurrence.symbol):
             return None
-        return server.to_range(occurrence.span, server.document(params.text_document.uri).source.split("\n"))
+        return server.to_range(occurrence.span, split_lines(server.document(params.text_document.uri).source))
 
     @server.feature(lsp.TEXT_DOCUMENT_RENAME)
     @_safe(lambda: None)
@@ -406,7 +410,7 @@ def create_server() -> TnetServer:
     @_safe(lambda: None)
     def completion(params: lsp.CompletionParams) -> lsp.CompletionList:
         document, line, column = server.position(params.text_document.uri, params.position)
-        text = document.source
+        text = normalize(document.source)
         offset = sum(len(row) + 1 for row in text.split("\n")[: line - 1]) + column - 1
         candidates = complete(text, offset, server.world(document))
         return lsp.CompletionList(is_incomplete=False, items=[_item(c) for c in candidates])
@@ -418,7 +422,7 @@ def create_server() -> TnetServer:
         module = server.world(document).modules.get(_shown(document))
         if module is None:
             return []
-        lines = document.source.split("\n")
+        lines = split_lines(document.source)
         starts = _extents(document.source)
         found = (_symbol(server, d, lines, starts) for d in module.declarations)
         return [s for s in found if s is not None]
@@ -434,7 +438,7 @@ def create_server() -> TnetServer:
             return []
         if formatted == text:
             return []
-        lines = text.split("\n")
+        lines = split_lines(text)
         end = server.workspace.position_codec.position_to_client_units(
             lines, lsp.Position(len(lines) - 1, len(lines[-1]))
         )

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
+from thinknet_dsl.syntax.lines import split_lines
 from thinknet_dsl.syntax.parse import ParseResult, parse_text
 
 #: Reads a file's bytes; tests and the language server pass their own (unsaved buffers).
@@ -56,8 +57,8 @@ def decode(data: bytes, path: str) -> tuple[str | None, Diagnostic | None]:
     try:
         return data.decode("utf-8-sig"), None
     except UnicodeDecodeError as error:
-        line = data[: error.start].count(b"\n") + 1
-        column = error.start - (data.rfind(b"\n", 0, error.start) + 1) + 1
+        before = split_lines(error.object[: error.start].decode("utf-8"))  # valid up to the error (BOM-less)
+        line, column = len(before), len(before[-1]) + 1
         span = ir.Span(file=path, line=line, column=column, end_line=line, end_column=column + 1)
         return None, Diagnostic(
             "TN001", "this file is not valid UTF-8 text", span, help="save the file with UTF-8 encoding"

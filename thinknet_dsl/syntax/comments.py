@@ -11,9 +11,11 @@ from __future__ import annotations
 import re
 from typing import NamedTuple
 
+from thinknet_dsl.syntax.lines import normalize
+
 _TOKENS = re.compile(
-    r'"""(?:[^"\\]|\\.|"(?!""))*(?:"""|\Z)'  # a long string, perhaps unterminated
-    r'|"(?:[^"\\\n]|\\.)*(?:"|$)'  # a string, perhaps unterminated
+    r'"""[^"\\]*(?:(?:\\.|"(?!""))[^"\\]*)*(?:"""|\Z)'  # a long string, perhaps unterminated
+    r'|"[^"\\\n]*(?:\\.[^"\\\n]*)*(?:"|$)'  # a string, perhaps unterminated
     r"|///(?!/)[^\n]*"  # a doc comment
     r"|(?P<comment>//[^\n]*)",
     re.DOTALL | re.MULTILINE,
@@ -31,16 +33,19 @@ class Comment(NamedTuple):
 
 
 def comments(text: str) -> list[Comment]:
-    """Every `//` comment of `text`, in order."""
+    """Every `//` comment of `text`, in order (CR, LF and CRLF each end a line)."""
+    text = normalize(text)
     found = []
+    line, counted = 1, 0  # the line of offset `counted`
     for match in _TOKENS.finditer(text):
         if match.lastgroup != "comment":
             continue
         start = match.start()
+        line, counted = line + text.count("\n", counted, start), start
         line_start = text.rfind("\n", 0, start) + 1
         found.append(
             Comment(
-                line=text.count("\n", 0, start) + 1,
+                line=line,
                 column=start - line_start + 1,
                 text=match.group().rstrip(),
                 own_line=not text[line_start:start].strip(),

@@ -43,6 +43,7 @@ from typing import Any, NamedTuple
 
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
+from thinknet_dsl.syntax.lines import normalize
 from thinknet_dsl.syntax.parse import fold, parse_text, string_value
 from thinknet_dsl.syntax.placement import place
 
@@ -91,7 +92,9 @@ class FormatError(ValueError):
 
 
 def format_source(text: str, path: str = "<string>") -> str:
-    """`text` in canonical layout with its comments; raises `FormatError` when it has syntax errors."""
+    """`text` in canonical layout with its comments, every line ending with LF; raises
+    `FormatError` when it has syntax errors."""
+    text = normalize(text)
     parsed = parse_text(text, path)
     errors = [d for d in parsed.diagnostics if d.is_error]
     if errors:

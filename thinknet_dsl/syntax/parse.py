@@ -3,33 +3,36 @@
 The LALR parser runs the transformer inline (no parse tree is built). Parsing never
 raises on bad input: syntax errors become diagnostics, and after an error the parser
 restarts at the next top-level declaration so that one mistake does not hide the rest.
+CR, LF and CRLF all end a line. The lexer bounds nesting, string and number sizes
+(`thinknet_dsl.limits`), so no input makes later stages recurse or allocate without bound.
 """
 
 from __future__ import annotations
 
+import copy
 import itertools
 import re
 import textwrap
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from importlib import resources
 
 from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+from lark.parsers.lalr_parser_state import ParserState
 
-from thinknet_dsl import collector
+from thinknet_dsl import collector, limits
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
+from thinknet_dsl.syntax.lines import normalize
 
-DECLARATION_START = re.compile(
-    r"^(?:///[^\n]*\n)*(?:domain|import|type|predicate|action|task|manager|planner|robot"
-    r"|problem|example|test)\b",
-    re.MULTILINE,
+_DECLARATION_LINE = re.compile(
+    r"^(?:domain|import|type|predicate|action|task|manager|planner|robot|problem|example|test)\b", re.MULTILINE
 )
 _DECLARING = re.compile(r"\b(?:type|predicate|action|task|planner|robot|problem|example|test)\s+(\w+)")
 _ESCAPE = re.compile(r"\\(u[0-9a-fA-F]{4}|.)", re.DOTALL)
 _ESCAPES = {"n": "\n", "t": "\t", "r": "\r", '"': '"', "\\": "\\", "0": "\0", "/": "/"}
-_MAX_NESTING = 200
 
 
 @dataclass
@@ -38,12 +41,15 @@ class ParseResult:
     diagnostics: list[Diagnostic] = field(default_factory=list)
     #: Names declared by declarations that failed to parse: no "undefined" cascades.
     broken_names: set[str] = field(default_factory=set)
+    #: The tokens read, at most `MAX_TOKENS` (and one more when the text has more).
+    tokens: int = 0
 
 
-def _start(item: object) -> tuple[int, int] | None:
-    """Where a token, node, statement or sequence of them begins."""
+def _start(item: object, shift: int) -> tuple[int, int] | None:
+    """Where a token, node, statement or sequence of them begins; a token's line is `shift`
+    lines further down (a piece parsed alone counts its lines from its own start)."""
     if isinstance(item, Token):
-        return (item.line, item.column) if item.line is not None else None
+        return (item.line + shift, item.column) if item.line is not None else None
     if isinstance(item, ir.Node):
         span = item.span
         return (span.line, span.column) if span else None
@@ -51,15 +57,15 @@ def _start(item: object) -> tuple[int, int] | None:
         item = item.span_items
     if isinstance(item, (list, tuple)):
         for child in item:
-            if (found := _start(child)) is not None:
+            if (found := _start(child, shift)) is not None:
                 return found
     return None
 
 
-def _end(item: object) -> tuple[int, int] | None:
-    """Where a token, node, statement or sequence of them ends."""
+def _end(item: object, shift: int) -> tuple[int, int] | None:
+    """Where a token, node, statement or sequence of them ends (a token `shift` lines down)."""
     if isinstance(item, Token):
-        return (item.end_line, item.end_column) if item.end_line is not None else None
+        return (item.end_line + shift, item.end_column) if item.end_line is not None else None
     if isinstance(item, ir.Node):
         span = item.span
         return (span.end_line, span.end_column) if span else None
@@ -67,7 +73,7 @@ def _end(item: object) -> tuple[int, int] | None:
         item = item.span_items
     if isinstance(item, (list, tuple)):
         for child in reversed(item):
-            if (found := _end(child)) is not None:
+            if (found := _end(child, shift)) is not None:
                 return found
     return None
 
@@ -133,14 +139,16 @@ class _Builder(Transformer):
     def __init__(self) -> None:
         super().__init__()
         self.path = "<string>"
+        #: Lines above the text being parsed: its tokens' lines are this many lines further down.
+        self.shift = 0
         self.diagnostics: list[Diagnostic] = []
 
     # --------------------------------------------------------------- helpers
     def _span(self, *items: object) -> ir.Span | None:
-        start = _start(items)
+        start = _start(items, self.shift)
         if start is None:
             return None
-        end = _end(items) or start
+        end = _end(items, self.shift) or start
         return ir.Span(self.path, start[0], start[1], end[0], end[1])
 
     def _once(self, statements: tuple[_Statement, ...], allowed: set[str], what: str) -> dict[str, _Statement]:
@@ -179,7 +187,7 @@ class _Builder(Transformer):
 
     # --------------------------------------------------------------- leaves
     def string(self, token: Token) -> ir.ConstValue:
-        span = ir.Span(self.path, token.line, token.column, token.end_line, token.end_column)
+        span = self._span(token)
         return ir.ConstValue(value=_unquote(token, self.diagnostics, span), span=span)
 
     def int_lit(self, token: Token) -> ir.ConstValue:
@@ -571,7 +579,83 @@ class _Builder(Transformer):
 _REPEATABLE = {"doc", "requires", "effect", "subtasks", "sequence", "rule", "clarify", "tasks", "can", "limit"}
 _REPEATABLE |= {"objects", "init", "goal", "expect", "empty"}
 
+#: The codes of a declaration that failed to parse (and so is left out of the module).
+PARSE_FAILURES = frozenset({"TN101", "TN102", "TN103", "TN107", "TN108", "TN109", "TN110", "TN111"})
+_OPENERS = frozenset({"LPAR", "LSQB", "LBRACE", "CALL_OPEN"})
+_CLOSERS = frozenset({"RPAR", "RSQB", "RBRACE"})
+_STRINGS = frozenset({"STRING", "LONG_STRING"})
+_NUMBERS = frozenset({"INT", "FLOAT"})
+
+
+class _Limit(Exception):
+    """A bound of `thinknet_dsl.limits` is exceeded: the piece being parsed fails with `diagnostic`."""
+
+    def __init__(self, code: str, message: str, token: Token, help: str) -> None:
+        super().__init__(message)
+        self.diagnostic = Diagnostic(code, message, _builder._span(token), help=help)
+
+
+class _Bounds:
+    """A postlexer that stops the parse at the first token past a bound: nesting deeper than
+    `MAX_NESTING` brackets, a string longer than `MAX_STRING_CHARS`, a number of more than
+    `MAX_NUMBER_DIGITS` digits, more than `MAX_TOKENS` tokens (comments included) in one text. Later stages
+    (checks, printers, JSON) then never see input deep enough to exhaust the stack or big
+    enough to exhaust memory."""
+
+    always_accept = ()
+
+    def __init__(self) -> None:
+        #: The tokens read since `parse_text` began, comments included.
+        self.tokens = 0
+
+    def count(self, token: Token) -> Token:
+        """Count `token`; the lexer hands comments here (they never reach `process`)."""
+        self.tokens += 1
+        if self.tokens > limits.MAX_TOKENS:
+            raise _Limit(
+                "TN111",
+                f"this file has over {limits.MAX_TOKENS:,} tokens, more than tnetc reads in one file",
+                token,
+                "split the knowledge base into files that import each other",
+            )
+        return token
+
+    def process(self, stream: Iterator[Token]) -> Iterator[Token]:
+        depth = 0
+        for token in stream:
+            self.count(token)
+            if token.type in _OPENERS:
+                depth += 1
+                if depth > limits.MAX_NESTING:
+                    raise _Limit(
+                        "TN107",
+                        f"brackets nest deeper than {limits.MAX_NESTING} levels",
+                        token,
+                        "nest less deeply: give part of a pattern a task of its own, write a list flat",
+                    )
+            elif token.type in _CLOSERS:
+                depth -= 1
+            elif token.type in _STRINGS and len(token) > limits.MAX_STRING_CHARS:
+                raise _Limit(
+                    "TN108",
+                    f"this string is {len(token):,} characters long, over the limit of {limits.MAX_STRING_CHARS:,}",
+                    token,
+                    "shorten it: strings are descriptions, rules and prompts, not data",
+                )
+            elif token.type in _NUMBERS and len(token) > limits.MAX_NUMBER_DIGITS:
+                digits = sum(char.isdigit() for char in token)
+                if digits > limits.MAX_NUMBER_DIGITS:
+                    raise _Limit(
+                        "TN109",
+                        f"this number has {digits:,} digits, over the limit of {limits.MAX_NUMBER_DIGITS}",
+                        token,
+                        "write a smaller number (a float may use an exponent: `1e300`)",
+                    )
+            yield token
+
+
 _builder = _Builder()
+_bounds = _Bounds()
 _lock = threading.Lock()
 _parser: Lark | None = None
 
@@ -589,52 +673,109 @@ def _lark() -> Lark:
             lexer="contextual",
             maybe_placeholders=True,
             transformer=_builder,
+            postlex=_bounds,
+            lexer_callbacks={"COMMENT": _bounds.count},
             cache=True,
         )
     return _parser
 
 
-def parse_text(text: str, path: str = "<string>") -> ParseResult:
-    """Parse one file's text. Never raises: problems come back as diagnostics."""
+def split_declarations(text: str) -> list[str]:
+    """`text` cut before each top-level declaration (a keyword at the start of a line, with the
+    `///` lines right above it); joined, the pieces give `text` back. Linear: each keyword looks
+    back only over its own doc lines."""
+    cuts = [0]
+    for match in _DECLARATION_LINE.finditer(text):
+        start = match.start()
+        while start > cuts[-1]:
+            above = text.rfind("\n", 0, start - 1) + 1
+            if not text.startswith("///", above):
+                break
+            start = above
+        if start > cuts[-1]:
+            cuts.append(start)
+    cuts.append(len(text))
+    return [text[begin:end] for begin, end in itertools.pairwise(cuts)]
+
+
+def parse_text(text: str, path: str = "<string>", first_line: int = 1) -> ParseResult:
+    """Parse one file's text, or a piece of it that starts on line `first_line`. Never raises:
+    problems come back as diagnostics."""
+    text = normalize(text)
     with _lock, collector.paused():
         _builder.path = path
-        _builder.diagnostics = []
+        _bounds.tokens = 0
         try:
-            declarations = _lark().parse(text)
-            return ParseResult(ir.Module(path=path, declarations=tuple(declarations)), _builder.diagnostics)
-        except UnexpectedInput as error:
-            first = _syntax_diagnostic(error, text, path)
-        except RecursionError:
-            first = _nesting_diagnostic(text, path)
-        return _recover(text, path, first)
+            declarations = _parse(text, first_line)
+            module = ir.Module(path=path, declarations=tuple(declarations))
+            return ParseResult(module, _builder.diagnostics, tokens=_bounds.tokens)
+        except (UnexpectedInput, _Limit) as error:
+            first = _failure(error, text, path, first_line)
+        return _unread(text, path, [first]) if first.code == "TN111" else _recover(text, path, first, first_line)
 
 
-def _recover(text: str, path: str, first: Diagnostic) -> ParseResult:
-    """Parse each top-level declaration alone, so that every broken one is reported."""
-    starts = [m.start() for m in DECLARATION_START.finditer(text)]
-    if not starts or starts[0] != 0:
-        starts.insert(0, 0)
-    starts.append(len(text))
+def _parse(text: str, first_line: int) -> list[ir.Declaration]:
+    """The declarations of `text`, which starts on line `first_line`; raises at the first error."""
+    _builder.shift = first_line - 1
+    _builder.diagnostics = []
+    return _lark().parse(text)
+
+
+def _failure(error: UnexpectedInput | _Limit, text: str, path: str, first_line: int) -> Diagnostic:
+    if isinstance(error, _Limit):
+        return error.diagnostic
+    return _syntax_diagnostic(error, text, path, first_line - 1)
+
+
+def _recover(text: str, path: str, first: Diagnostic, first_line: int) -> ParseResult:
+    """Parse each top-level declaration alone, so that every broken one is reported; after
+    `MAX_SYNTAX_ERRORS` of them the rest of the text is not read, past `MAX_TOKENS` none of it."""
+    pieces = split_declarations(text)
+    if len(pieces) == 1:  # one declaration: its parse just failed
+        return _unread(text, path, [first])
+    _bounds.tokens = 0
     declarations: list[ir.Declaration] = []
     diagnostics: list[Diagnostic] = []
     broken: set[str] = set()
-    line = 1
-    for begin, end in itertools.pairwise(starts):
-        chunk = text[begin:end]
-        _builder.diagnostics = []
-        shifted = "\n" * (line - 1) + chunk
+    failed = 0
+    line = first_line
+    for index, piece in enumerate(pieces):
         try:
-            declarations.extend(_lark().parse(shifted))
+            declarations.extend(_parse(piece, line))
             diagnostics.extend(_builder.diagnostics)
-        except UnexpectedInput as error:
-            diagnostics.append(_syntax_diagnostic(error, shifted, path))
-            broken.update(_DECLARING.findall(chunk[:200]))
-        except RecursionError:
-            diagnostics.append(_nesting_diagnostic(text, path))
-        line += chunk.count("\n")
+        except (UnexpectedInput, _Limit) as error:
+            diagnostics.append(_failure(error, piece, path, line))
+            if diagnostics[-1].code == "TN111":
+                return _unread(text, path, diagnostics)
+            broken |= _declared([piece])
+            failed += 1
+            if failed == limits.MAX_SYNTAX_ERRORS and index + 1 < len(pieces):
+                diagnostics.append(_given_up(path, line + piece.count("\n")))
+                broken |= _declared(pieces[index + 1 :])
+                break
+        line += piece.count("\n")
     if not any(d.code.startswith("TN1") for d in diagnostics):
         diagnostics.insert(0, first)
-    return ParseResult(ir.Module(path=path, declarations=tuple(declarations)), diagnostics, broken)
+    return ParseResult(ir.Module(path=path, declarations=tuple(declarations)), diagnostics, broken, _bounds.tokens)
+
+
+def _unread(text: str, path: str, diagnostics: list[Diagnostic]) -> ParseResult:
+    """No declarations from `text`: the names it seems to declare are broken, not undefined."""
+    return ParseResult(ir.Module(path=path), diagnostics, _declared(split_declarations(text)), _bounds.tokens)
+
+
+def _declared(pieces: list[str]) -> set[str]:
+    """The names that pieces which are not parsed seem to declare."""
+    return {name for piece in pieces for name in _DECLARING.findall(piece[:200])}
+
+
+def _given_up(path: str, line: int) -> Diagnostic:
+    return Diagnostic(
+        "TN110",
+        f"over {limits.MAX_SYNTAX_ERRORS} syntax errors: the rest of the file is not read",
+        ir.Span(path, line, 1, line, 2),
+        help="fix the errors above (is this a `.tnet` file?)",
+    )
 
 
 _TERMINAL_WORDS = {
@@ -668,25 +809,35 @@ def _expected_terminals(error: UnexpectedInput) -> set[str]:
     (all lark has for some errors) may name terminals of other states, and never keywords that
     lex as names."""
     interactive = getattr(error, "interactive_parser", None)
-    if interactive is not None:
-        kept = len(_builder.diagnostics)
-        try:
-            return set(interactive.accepts())
-        except Exception:  # a trial feed failed inside lark: fall back to its plain list
-            pass
-        finally:
-            del _builder.diagnostics[kept:]  # trial reductions must leave no findings behind
-    return set(getattr(error, "expected", None) or getattr(error, "allowed", None) or ())
+    if interactive is None:
+        return set(getattr(error, "expected", None) or getattr(error, "allowed", None) or ())
+    # lark's `accepts()` deep-copies the value stack for every terminal it tries: quadratic after
+    # a long run of tokens. Its trials run without callbacks, so the values do not matter: try
+    # each terminal on a copy of the state stack alone.
+    state = interactive.parser_state
+    conf = copy.copy(state.parse_conf)
+    conf.callbacks = {}
+    accepted = set()
+    for name in interactive.choices():
+        if name.isupper():
+            trial = ParserState(conf, state.lexer, list(state.state_stack), [None] * len(state.value_stack))
+            try:
+                trial.feed_token(Token(name, ""), is_end=name == "$END")
+            except UnexpectedToken:
+                continue
+            accepted.add(name)
+    return accepted
 
 
-def _syntax_diagnostic(error: UnexpectedInput, text: str, path: str) -> Diagnostic:
+def _syntax_diagnostic(error: UnexpectedInput, text: str, path: str, shift: int) -> Diagnostic:
+    """The diagnostic of a syntax error in `text`, whose first line is line `shift + 1` of the file."""
     lines = text.count("\n") + 1
     line = error.line if isinstance(error.line, int) and error.line > 0 else lines
     column = error.column if isinstance(error.column, int) and error.column > 0 else 1
     if isinstance(error, UnexpectedEOF) or (isinstance(error, UnexpectedToken) and error.token.type == "$END"):
         last = text.rstrip().rsplit("\n", 1)[-1]
         line, column = len(text.rstrip().split("\n")), len(last) + 1
-    span = ir.Span(path, line, column, line, column + 1)
+    span = ir.Span(path, line + shift, column, line + shift, column + 1)
     expected = _describe_expected(_expected_terminals(error), _lark())
     if isinstance(error, UnexpectedCharacters):
         char = text[error.pos_in_stream] if 0 <= error.pos_in_stream < len(text) else "?"
@@ -705,10 +856,3 @@ def _syntax_diagnostic(error: UnexpectedInput, text: str, path: str) -> Diagnost
         found = f"`{error.token}`"
         return Diagnostic("TN101", f"unexpected {found}", span, help=f"expected {expected}" if expected else None)
     return Diagnostic("TN101", "unexpected end of file", span, help=f"expected {expected}" if expected else None)
-
-
-def _nesting_diagnostic(text: str, path: str) -> Diagnostic:
-    span = ir.Span(path, 1, 1, 1, 2)
-    return Diagnostic(
-        "TN101", f"nesting too deep to parse (over {_MAX_NESTING} levels)", span, help="flatten the pattern"
-    )

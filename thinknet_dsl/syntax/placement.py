@@ -32,8 +32,10 @@ _CLOSERS = ("}", ")", "]")
 _DEPTH = {"{": 1, "(": 1, "[": 1, "}": -1, ")": -1, "]": -1}
 _DECLARATIONS = {"domain", "import", "type", "predicate", "action", "task", "manager", "planner", "robot"}
 _DECLARATIONS |= {"problem", "example", "test"}
+#: The most pairs of items `_aligned` gives `SequenceMatcher` (about 200 tokens a side).
+_MATCHER_WORK = 40_000
 _TOKENS = re.compile(
-    r'(?P<string>"""(?:[^"\\]|\\.|"(?!""))*(?:"""|\Z)|"(?:[^"\\\n]|\\.)*(?:"|$))'
+    r'(?P<string>"""[^"\\]*(?:(?:\\.|"(?!""))[^"\\]*)*(?:"""|\Z)|"[^"\\\n]*(?:\\.[^"\\\n]*)*(?:"|$))'
     r"|(?P<doc>///(?!/)[^\n]*)"
     r"|(?P<comment>//[^\n]*)"
     r"|(?P<word>[A-Za-z0-9_.\-]+)"
@@ -105,11 +107,46 @@ def _declarations(tokens: list[_Token]) -> list[int]:
 
 
 def _aligned(a: list[tuple[str, str]], b: list[tuple[str, str]]) -> list[tuple[int, int]]:
-    """Index pairs of the items `a` and `b` share in order."""
+    """Index pairs of the items `a` and `b` share in order. `SequenceMatcher` takes time that
+    grows with the cube of the length of repetitive lists (a thousand tokens of `A | A | ...`
+    take seconds), so longer lists are aligned by their common ends and `_walk` between them."""
     if a == b:
         return [(i, i) for i in range(len(a))]
-    blocks = SequenceMatcher(None, a, b, autojunk=False).get_matching_blocks()
-    return [(block.a + k, block.b + k) for block in blocks for k in range(block.size)]
+    if len(a) * len(b) <= _MATCHER_WORK:
+        blocks = SequenceMatcher(None, a, b, autojunk=False).get_matching_blocks()
+        return [(block.a + k, block.b + k) for block in blocks for k in range(block.size)]
+    head = _common_start(a, b)
+    tail = _common_start(a[head:][::-1], b[head:][::-1])
+    if not head and not tail:
+        return _walk(a, b)
+    inner = _aligned(a[head : len(a) - tail], b[head : len(b) - tail])
+    ends = [(len(a) - tail + k, len(b) - tail + k) for k in range(tail)]
+    return [(i, i) for i in range(head)] + [(head + i, head + j) for i, j in inner] + ends
+
+
+def _common_start(a: list[tuple[str, str]], b: list[tuple[str, str]]) -> int:
+    return next((i for i, (x, y) in enumerate(zip(a, b, strict=False)) if x != y), min(len(a), len(b)))
+
+
+def _walk(a: list[tuple[str, str]], b: list[tuple[str, str]], reach: int = 16) -> list[tuple[int, int]]:
+    """Index pairs of equal items found by walking `a` and `b` together, skipping at most `reach`
+    items of either to find the next pair: linear time, for lists too long for `SequenceMatcher`."""
+    pairs: list[tuple[int, int]] = []
+    i = j = 0
+    while i < len(a) and j < len(b):
+        if a[i] == b[j]:
+            pairs.append((i, j))
+            i, j = i + 1, j + 1
+            continue
+        in_b = next((k for k in range(j + 1, min(j + reach, len(b))) if b[k] == a[i]), None)
+        in_a = next((k for k in range(i + 1, min(i + reach, len(a))) if a[k] == b[j]), None)
+        if in_b is not None and (in_a is None or in_b - j <= in_a - i):
+            j = in_b
+        elif in_a is not None:
+            i = in_a
+        else:
+            i, j = i + 1, j + 1
+    return pairs
 
 
 def _matches(source: list[_Token], output: list[_Token]) -> dict[int, int]:
@@ -162,16 +199,21 @@ def place(source: str, formatted: str) -> str:
         return head[line]
 
     positions = [t.start for t in code]
+    # the output token of the nearest matched code token from index i on, and up to index i
+    onward: list[int | None] = [None] * (len(code) + 1)
+    for i in range(len(code) - 1, -1, -1):
+        onward[i] = matched.get(i, onward[i + 1])
+    upto: list[int | None] = [None] * (len(code) + 1)  # shifted by one: upto[i + 1] is up to i
+    for i in range(len(code)):
+        upto[i + 1] = matched.get(i, upto[i])
 
     def next_code(offset: int) -> int | None:
-        index = bisect.bisect_left(positions, offset)
-        return next((matched[i] for i in range(index, len(code)) if i in matched), None)
+        return onward[bisect.bisect_left(positions, offset)]
 
     slots: dict[tuple[int, int], list[_Token]] = {}  # (line, 0 before it | 1 at its end) -> comments
     for comment in (t for t in tokens if t.kind == "comment"):
         own_line = src.first_on_line(comment.start)
-        index = bisect.bisect_left(positions, comment.start) - 1
-        previous = next((matched[i] for i in range(index, -1, -1) if i in matched), None)
+        previous = upto[bisect.bisect_left(positions, comment.start)]
         if not own_line and previous is not None:
             line = last[previous]
             while continues[line]:
