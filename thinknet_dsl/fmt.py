@@ -1,5 +1,7 @@
 """`tnetc fmt`: rewrite `.tnet` files in the canonical layout, or say which would change.
 
+The canonical layout ends every line with LF: a file with CR or CRLF line ends is rewritten.
+
 Exit codes: 0 nothing to do (or all rewritten), 1 a file would change (`--check`, `--diff`) or
 has syntax errors, 2 a usage or I/O problem. Files are read as `tnetc check` reads them: `.tnet`
 files of their project only (`thinknet_dsl.project`), regular files up to the size limit.
@@ -22,6 +24,7 @@ from thinknet_dsl.fileio import FileRefused, read_text
 from thinknet_dsl.output import write_file
 from thinknet_dsl.project import project_root, refusal
 from thinknet_dsl.syntax.format import FormatError, format_source
+from thinknet_dsl.syntax.lines import lines_with_ends, split_lines
 
 STDIN = "-"
 
@@ -38,7 +41,7 @@ def tnet_files(paths: tuple[Path, ...]) -> Iterator[Path]:
 
 def unified_diff(before: str, after: str, name: str) -> str:
     """`git diff`-style differences from `before` to `after`, both named `name`."""
-    lines = difflib.unified_diff(before.splitlines(keepends=True), after.splitlines(keepends=True), name, name)
+    lines = difflib.unified_diff(lines_with_ends(before), lines_with_ends(after), name, name)
     return "".join(line if line.endswith("\n") else line + "\n\\ No newline at end of file\n" for line in lines)
 
 
@@ -52,7 +55,7 @@ def _read(path: Path) -> str:
 
 
 def _report(error: FormatError, text: str, name: str) -> None:
-    source = text.splitlines()
+    source = split_lines(text)
     click.echo(render.text(error.diagnostics, lambda path: source if path == name else None), err=True, nl=False)
 
 
