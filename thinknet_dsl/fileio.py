@@ -124,16 +124,21 @@ class JSONLimitError(ValueError):
 _STRING = re.compile(r'"[^"\\]*(?:\\.[^"\\]*)*"?')
 #: Everything but brackets, once strings are gone.
 _NOT_BRACKET = re.compile(r"[^\[\]{}]+")
+#: A string or a bracket, to find where nesting goes too deep.
+_STRING_OR_BRACKET = re.compile(rf"{_STRING.pattern}|[\[\]{{}}]")
 
 
 def _check_depth(text: str, limit: int) -> None:
     """Raise `JSONLimitError` when brackets outside strings nest deeper than `limit`; linear, and
     done before parsing so that no parser or later walker recurses without bound."""
     brackets = _NOT_BRACKET.sub("", _STRING.sub("", text))
-    depths = accumulate(1 if char in "[{" else -1 for char in brackets)
-    for index, depth in enumerate(depths):
+    if max(accumulate(1 if char in "[{" else -1 for char in brackets), default=0) <= limit:
+        return
+    depth = 0
+    for token in _STRING_OR_BRACKET.finditer(text):  # only to say where
+        depth += {"[": 1, "{": 1, "]": -1, "}": -1}.get(token.group(), 0)
         if depth > limit:
-            raise JSONLimitError(f"nested deeper than {limit} levels (at bracket {index + 1})")
+            raise JSONLimitError(f"nested deeper than {limit} levels (at character {token.start() + 1})")
 
 
 def _parse_int(digits: str) -> int:

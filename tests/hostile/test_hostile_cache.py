@@ -26,6 +26,7 @@ from openai_stub import OpenAIStub, reply
 
 from thinknet_dsl import usercache
 from thinknet_dsl.compiler import _digest, _entry_names, compile_file
+from thinknet_dsl.limits import MAX_NESTING
 from thinknet_dsl.llm import CachedLLM, OpenAIChat, Reply, Request
 from thinknet_dsl.llm.base import request_key
 from thinknet_dsl.usercache import MAGIC, CacheFolder
@@ -84,7 +85,7 @@ def assert_true_result(done: subprocess.CompletedProcess[str]) -> None:
 
 def names() -> tuple[str, str]:
     """The head's and the IR's file names of `kb.tnet`'s entry, from the working directory."""
-    return _entry_names(Path("kb.tnet"))
+    return _entry_names(Path("kb.tnet"), None)
 
 
 def signed(payload: bytes, name: str, key_home: Path, context: str = "") -> bytes:
@@ -248,8 +249,11 @@ def test_a_cache_folder_reached_through_a_link_is_not_used(repo: Path, tmp_path:
     assert [p.name for p in outside.rglob("*")] == ["cache"]  # nothing written through the link
 
 
-def test_a_knowledge_base_too_deep_for_json_keeps_only_its_head(repo: Path) -> None:
-    nested = "(" * 300 + "A" + ")*" * 300
+@pytest.mark.parametrize("depth", [MAX_NESTING - 1, 300])
+def test_a_deeply_nested_knowledge_base_round_trips_through_the_cache(repo: Path, depth: int) -> None:
+    """As deep as the parser allows, the IR is stored and read back equal; deeper, the file is an
+    error (TN107) whose diagnostics are cached all the same."""
+    nested = "(" * depth + "A" + ")*" * depth
     Path("deep.tnet").write_text(f"action A {{}}\ntask T {{\n  subtasks A\n  sequence {nested}\n}}\nmanager T\n")
     cache = repo / "cache"
     started = time.monotonic()
@@ -257,8 +261,9 @@ def test_a_knowledge_base_too_deep_for_json_keeps_only_its_head(repo: Path) -> N
     second = compile_file(Path("deep.tnet"), cache)
     assert time.monotonic() - started < 30
     assert not first.from_cache and second.from_cache and second.diagnostics == first.diagnostics
-    assert second.kb == first.kb  # resolved again: no IR was stored
-    assert [p.suffixes for p in cache.glob("*.json")] == [[".diagnostics", ".json"]]
+    assert ("TN107" in [d.code for d in first.diagnostics]) == (depth > MAX_NESTING)
+    assert second.kb == first.kb
+    assert sorted(p.suffixes for p in cache.glob("*.json")) == [[".diagnostics", ".json"], [".ir", ".json"]]
 
 
 @pytest.mark.parametrize(
