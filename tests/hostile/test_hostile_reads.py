@@ -233,12 +233,21 @@ def test_the_project_root_is_the_nearest_marked_folder(tmp_path: Path, monkeypat
 # ----------------------------------------------------------------------------- devices, FIFOs, sizes
 
 
+#: Runs its arguments and reports their peak memory (KiB) as the last line of standard error.
+MEASURED = (
+    "import resource, subprocess, sys; code = subprocess.call(sys.argv[1:]); "
+    "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); sys.exit(code)"
+)
+
+
 def timed(*args: str, cwd: Path) -> tuple[subprocess.CompletedProcess, float, float]:
     """`tnetc ARGS` in a fresh process: its result, the seconds it took and its peak memory in MB."""
     env = {**os.environ, "TNETC_NO_CACHE": "1", "PYTHONPATH": str(PACKAGE)}
     with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
         start = time.monotonic()
-        command = [sys.executable, "-m", "thinknet_dsl.cli", *args]
+        # Through a small parent that reports its child's peak: this process's own wait4 would
+        # count the forking pytest's memory too (Linux keeps the pre-exec peak).
+        command = [sys.executable, "-c", MEASURED, sys.executable, "-m", "thinknet_dsl.cli", *args]
         child = subprocess.Popen(command, cwd=cwd, env=env, stdout=out, stderr=err)
         while (waited := os.wait4(child.pid, os.WNOHANG))[0] == 0:
             if time.monotonic() - start > 60:
@@ -250,8 +259,9 @@ def timed(*args: str, cwd: Path) -> tuple[subprocess.CompletedProcess, float, fl
         child.returncode = os.waitstatus_to_exitcode(waited[1])
         out.seek(0)
         err.seek(0)
-        outputs = [stream.read().decode("utf-8", "replace") for stream in (out, err)]
-    return subprocess.CompletedProcess(args, child.returncode, *outputs), elapsed, waited[2].ru_maxrss / 1024
+        stdout, stderr = (stream.read().decode("utf-8", "replace") for stream in (out, err))
+    stderr, _, peak = stderr.rstrip("\n").rpartition("\n")
+    return subprocess.CompletedProcess(args, child.returncode, stdout, stderr), elapsed, int(peak) / 1024
 
 
 @pytest.fixture

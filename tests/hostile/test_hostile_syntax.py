@@ -40,7 +40,11 @@ from thinknet_dsl.cli import main
 try:
     main(sys.argv[1:], prog_name="tnetc")
 finally:
-    sys.stderr.write(f"\\npeak-rss-kb {{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}}\\n")
+    # VmHWM: this process's own peak; ru_maxrss would include the forking pytest's (Linux keeps
+    # the pre-exec peak in it).
+    with open("/proc/self/status") as status:
+        peak = next(line.split()[1] for line in status if line.startswith("VmHWM:"))
+    sys.stderr.write(f"\\npeak-rss-kb {{peak}}\\n")
 """
 #: A knowledge base of the examples, with comments, doc comments and long strings.
 KB = (Path(__file__).parents[2] / "examples" / "clear_table.tnet").read_text(encoding="utf-8")
