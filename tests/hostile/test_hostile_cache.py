@@ -84,7 +84,7 @@ def assert_true_result(done: subprocess.CompletedProcess[str]) -> None:
 
 def names() -> tuple[str, str]:
     """The head's and the IR's file names of `kb.tnet`'s entry, from the working directory."""
-    return _entry_names(Path("kb.tnet"))
+    return _entry_names(Path("kb.tnet"), None)
 
 
 def signed(payload: bytes, name: str, key_home: Path, context: str = "") -> bytes:
