@@ -1,18 +1,25 @@
-"""Shared fixtures: tools the tests drive (Node packages of tests/node/, Vim), installed by `.ci/run`."""
+"""Shared fixtures: tools the tests drive (Node packages of tests/node/, Vim) and the extras of
+pyproject.toml, installed by `.ci/run`; without them a test is skipped here and fails in CI."""
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
+import tomllib
+from collections.abc import Iterable
+from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path
 
 import pytest
+from packaging.requirements import Requirement
 
 # Before dm_control is first imported: no test renders in this process (the rendering test runs
 # `tnetc simulate` in a subprocess with MUJOCO_GL=egl).
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 NODE_TOOLS = Path(__file__).parent / "node"
+PYPROJECT = Path(__file__).parent.parent / "pyproject.toml"
 
 
 @pytest.fixture(autouse=True)
@@ -25,23 +32,75 @@ def own_user_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest
     return folder
 
 
+def in_ci() -> bool:
+    """Whether this is CI (CI=true), where `.ci/run` installs every tool and extra."""
+    return bool(os.environ.get("CI"))
+
+
 def missing(message: str) -> None:
-    """A tool a test needs is not installed: skip here, fail in CI (CI=true), where `.ci/run` installs it."""
-    if os.environ.get("CI"):
+    """A tool a test needs is not installed: skip here, fail in CI, where `.ci/run` installs it."""
+    __tracebackhide__ = True  # reported at the test or module that needs it
+    if in_ci():
         pytest.fail(message)
-    pytest.skip(message)
+    pytest.skip(message, allow_module_level=True)
 
 
 def need(*programs: str) -> None:
     """Skip (fail in CI) unless every program is on PATH."""
+    __tracebackhide__ = True
     absent = [p for p in programs if not shutil.which(p)]
     if absent:
         missing(f"not on PATH: {', '.join(absent)} (`.ci/run` installs them)")
 
 
+@functools.cache
+def not_installed(extra: str) -> tuple[str, ...]:
+    """The distributions that `extra` of pyproject.toml lists and that are not installed."""
+    listed = tomllib.loads(PYPROJECT.read_text(encoding="utf-8"))["project"]["optional-dependencies"][extra]
+    absent = []
+    for name in (Requirement(line).name for line in listed):
+        try:
+            distribution(name)
+        except PackageNotFoundError:
+            absent.append(name)
+    return tuple(absent)
+
+
+def lacking(extras: Iterable[str]) -> str | None:
+    """What to install for the extras that are not installed, or None if all are."""
+    absent = [extra for extra in dict.fromkeys(extras) if not_installed(extra)]
+    if not absent:
+        return None
+    named = " and ".join(f"`{extra}`" for extra in absent) + (" extras" if len(absent) > 1 else " extra")
+    names = ", ".join(name for extra in absent for name in not_installed(extra))
+    return f"needs the {named}: pip install 'thinknet-dsl[{','.join(absent)}]' (not installed: {names})"
+
+
+def need_extra(*extras: str) -> None:
+    """Skip (fail in CI) unless every extra of pyproject.toml named is installed: at a module's top,
+    before the imports that need them, or in a fixture. A test says `@pytest.mark.extra(...)`."""
+    __tracebackhide__ = True
+    if reason := lacking(extras):
+        missing(reason)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "extra(*names): needs these extras of pyproject.toml; skipped without them")
+
+
+@pytest.hookimpl(tryfirst=True)  # before the skipping plugin's own (registered earlier), which then skips
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    """A test marked `extra(...)` (or in a module whose `pytestmark` is) without those extras: skipped,
+    reported at its own line, before any fixture is set up; failed in CI."""
+    if reason := lacking(extra for mark in item.iter_markers("extra") for extra in mark.args):
+        if in_ci():
+            pytest.fail(reason)
+        item.add_marker(pytest.mark.skip(reason=reason))
+
+
 @pytest.fixture(scope="session")
 def node_modules() -> Path:
-    """tests/node/node_modules: skipped where it was not installed, a failure in CI (CI=true)."""
+    """tests/node/node_modules: skipped where it was not installed, a failure in CI."""
     modules = NODE_TOOLS / "node_modules"
     if not (modules.is_dir() and shutil.which("node")):
         missing("the Node tools are not installed: run `npm ci --prefix tests/node`")

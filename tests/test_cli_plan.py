@@ -23,6 +23,7 @@ def run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     return lambda *args: runner.invoke(main, list(args), catch_exceptions=False)
 
 
+@pytest.mark.extra("planners")
 def test_offline_plans_the_desk_lamp_to_a_verified_plan(run, tmp_path: Path) -> None:
     result = run("plan", "--no-cache", str(ASSEMBLY), "--problem", "desk_lamp", "--show", "sequence")
     assert result.exit_code == 0, result.output
@@ -34,6 +35,7 @@ def test_offline_plans_the_desk_lamp_to_a_verified_plan(run, tmp_path: Path) -> 
     assert len(saved["exchanges"]) == 6  # one call per task node: LOAD, PlanAssembly, four AssembleParts
 
 
+@pytest.mark.extra("planners")
 def test_resume_of_a_finished_run_makes_no_call(run, tmp_path: Path) -> None:
     assert run("plan", "--no-cache", str(ASSEMBLY), "--problem", "desk_lamp").exit_code == 0
     before = json.loads((tmp_path / "run.json").read_text(encoding="utf-8"))
@@ -89,6 +91,7 @@ def test_unknown_problem_and_backend_are_usage_errors(run) -> None:
     assert result.exit_code == 2 and "opnai" in result.stderr
 
 
+@pytest.mark.extra("planners")
 def test_the_plan_binds_every_step_to_a_capable_robot(run, tmp_path: Path) -> None:
     result = run("plan", "--no-cache", str(ASSEMBLY), "--problem", "desk_lamp", "--show", "sequence")
     assert result.exit_code == 0, result.output

@@ -44,6 +44,7 @@ def test_tnet_blocks_in_the_docs_parse(page: str) -> None:
         assert parse_text(block, page).diagnostics == [], block
 
 
+@pytest.mark.extra("planners", "sim")
 def test_the_tutorials_knowledge_base_plans_and_simulates(tmp_path: Path) -> None:
     """The tutorial's `tnet` blocks, put together, are its `shelf.tnet`: it checks clean, is
     formatted, plans offline to a verified plan and simulates with every goal holding."""

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from conftest import need_extra
 
 from thinknet_dsl.cli import main
 
@@ -37,6 +38,7 @@ class Balanced(HTMLParser):
 
 @pytest.fixture(scope="module")
 def evaluated(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    need_extra("planners")
     out = tmp_path_factory.mktemp("eval")
     result = CliRunner().invoke(
         main,
@@ -91,6 +93,7 @@ def test_an_unknown_problem_is_a_usage_error() -> None:
     assert result.exit_code == 2 and "no problem `desk_lam`" in result.stderr
 
 
+@pytest.mark.extra("planners", "eval")  # matplotlib brings pillow
 def test_the_plot_draws_the_rates_of_each_model(tmp_path: Path) -> None:
     from PIL import Image
 
@@ -102,6 +105,7 @@ def test_the_plot_draws_the_rates_of_each_model(tmp_path: Path) -> None:
         assert image.format == "PNG" and image.width > 500 and len(image.convert("RGB").getcolors(2**16)) > 8
 
 
+@pytest.mark.extra("planners", "sim")
 def test_with_rendering_each_page_shows_the_simulations_last_frame(tmp_path: Path) -> None:
     import os
     import subprocess

@@ -489,6 +489,7 @@ def test_the_pages_console_sessions_are_true(tmp_path: Path, monkeypatch: pytest
             assert (done.stderr if expected.startswith("error:") else done.stdout) == expected, line
 
 
+@pytest.mark.extra("dev")  # PyYAML, which pre-commit brings
 def test_the_pages_other_examples_are_true(tmp_path: Path) -> None:
     import yaml
 

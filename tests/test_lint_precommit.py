@@ -12,13 +12,17 @@ import subprocess
 from pathlib import Path
 
 import pytest
-import yaml
+from conftest import need
 
 ROOT = Path(__file__).parent.parent
 PROJECT = ["pyproject.toml", "README.md", ".pre-commit-hooks.yaml", "thinknet_dsl", "examples"]
 
+pytestmark = pytest.mark.extra("dev")  # pre-commit, and the PyYAML it brings
+
 
 def test_the_hooks_lint_and_format_check_tnet_files() -> None:
+    import yaml
+
     hooks = {hook["id"]: hook for hook in yaml.safe_load((ROOT / ".pre-commit-hooks.yaml").read_text())}
     assert {name: hook["entry"] for name, hook in hooks.items()} == {
         "tnetc-lint": "tnetc lint",
@@ -31,8 +35,8 @@ def _git(repo: Path, *args: str) -> None:
     subprocess.run(["git", *args], cwd=repo, check=True, capture_output=True)
 
 
-@pytest.mark.skipif(not (shutil.which("pre-commit") and shutil.which("git")), reason="needs pre-commit and git")
 def test_pre_commit_try_repo_runs_the_lint_hook(tmp_path: Path) -> None:
+    need("pre-commit", "git")
     repo = tmp_path / "repo"
     repo.mkdir()
     for name in PROJECT:

@@ -198,6 +198,7 @@ def lamp_run(kb: ir.KnowledgeBase, spec: str) -> Run:
     return asyncio.run(go())
 
 
+@pytest.mark.extra("planners")
 def test_a_noisy_offline_run_is_repaired_and_reproducible(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)  # Fast Downward writes its scratch files into the working directory
     kb = compile_file(ASSEMBLY).kb

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from conftest import need_extra
 
 from thinknet_dsl.backends.planning.build import planning_problem, planning_problems
 from thinknet_dsl.backends.planning.hierarchy import Hierarchy, compile_hierarchy
@@ -71,6 +72,7 @@ print(any(name.split(".")[0] == "unified_planning" for name in sys.modules))
     return done.stdout.strip() == "True"
 
 
+@pytest.mark.extra("planners")
 def test_check_and_prompt_compile_do_not_load_unified_planning(tmp_path: Path) -> None:
     file = str(EXAMPLES["assembly"])
     light = [["check", file, "--no-cache"], ["compile", file, "-t", "prompt", "-o", str(tmp_path), "--no-cache"]]
@@ -221,6 +223,7 @@ problem p { objects { x: thing } init { done(x) } goal { done(x) } task T(t = x)
 """
 
 
+@pytest.mark.extra("planners")
 def test_an_action_without_effect_is_left_out_with_located_tn310(tmp_path: Path) -> None:
     kb = kb_of(tmp_path, UNPLANNABLE)
     h = compile_hierarchy(kb)
@@ -237,6 +240,7 @@ def test_an_action_without_effect_is_left_out_with_located_tn310(tmp_path: Path)
 # ----------------------------------------------------------------------------- unified-planning problems
 
 
+@pytest.mark.extra("planners")
 def test_types_predicates_and_actions(clear_table: ir.KnowledgeBase, assembly: ir.KnowledgeBase) -> None:
     from unified_planning.shortcuts import Not
 
@@ -253,6 +257,7 @@ def test_types_predicates_and_actions(clear_table: ir.KnowledgeBase, assembly: i
     assert effects == {("holding(part)", True), ("hand_empty", False), ("camera_ready", True)}
 
 
+@pytest.mark.extra("planners")
 def test_objects_init_and_goals(assembly: ir.KnowledgeBase) -> None:
     source = assembly.problems["solar_car"]
     problem = planning_problem(assembly, "solar_car", hierarchical=False).problem
@@ -266,6 +271,7 @@ def test_objects_init_and_goals(assembly: ir.KnowledgeBase) -> None:
     assert len(problem.goals) == len(source.goal)
 
 
+@pytest.mark.extra("planners")
 def test_initial_task_network(assembly: ir.KnowledgeBase, clear_table: ir.KnowledgeBase, tmp_path: Path) -> None:
     lamp = planning_problem(assembly, "desk_lamp", hierarchical=True).problem
     assert [str(t) for t in lamp.task_network.subtasks] == ["t1: LOAD()"]
@@ -277,6 +283,7 @@ def test_initial_task_network(assembly: ir.KnowledgeBase, clear_table: ir.Knowle
     assert [v.name for v in network.variables] == ["t"]
 
 
+@pytest.mark.extra("planners")
 def test_names_that_clash_in_pddl_stay_distinct(tmp_path: Path) -> None:
     kb = kb_of(
         tmp_path,
@@ -299,6 +306,7 @@ problem q { objects { pIck: pick } init { Pick(pIck) } goal { not Pick(pIck) } }
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    need_extra("planners")
     out = tmp_path_factory.mktemp("pddl")
     for path in EXAMPLES.values():
         result = CliRunner().invoke(
@@ -360,6 +368,7 @@ def test_unified_planning_reads_every_export_back(exported: Path, example: str, 
             assert len(read.task_network.subtasks) == 1
 
 
+@pytest.mark.extra("planners")
 def test_one_domain_fits_every_problem(assembly: ir.KnowledgeBase, clear_table: ir.KnowledgeBase) -> None:
     from unified_planning.io import PDDLWriter
 

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
+from conftest import need_extra
 from test_runtime_stub import SHOP
 
 from thinknet_dsl.compiler import compile_file
@@ -41,6 +42,7 @@ def as_node(node: TaskNode) -> Node:
 
 @pytest.fixture(scope="module")
 def lamp(assembly: ir.KnowledgeBase) -> Run:
+    need_extra("planners")
     return plan(assembly, "desk_lamp")
 
 
@@ -78,6 +80,7 @@ def test_the_offline_run_file_is_what_verify_reads(lamp: Run, tmp_path: Path) ->
     assert Run.load(path) == lamp
 
 
+@pytest.mark.extra("planners")
 def test_offline_plans_the_solar_car(assembly: ir.KnowledgeBase) -> None:
     run = plan(assembly, "solar_car")
     assert run.complete
@@ -91,6 +94,7 @@ def test_offline_plans_the_solar_car(assembly: ir.KnowledgeBase) -> None:
     assert len(guides) > 2 and all("offline: no model wrote this text; node LOAD/" in g for g in guides[1:])
 
 
+@pytest.mark.extra("planners")
 def test_offline_falls_back_to_the_hierarchical_planner_for_the_dinner() -> None:
     compilation = compile_file(ROOT / "examples" / "clear_table.tnet")
     assert compilation.ok
@@ -110,6 +114,7 @@ def test_offline_needs_a_goal(tmp_path: Path) -> None:
         create_llm("offline", kb=kb, problem="bench")
 
 
+@pytest.mark.extra("planners")
 def test_offline_answers_only_nodes_of_its_own_plan(assembly: ir.KnowledgeBase) -> None:
     llm = create_llm("offline", kb=assembly, problem="desk_lamp")
     request = Request((Message("user", "plan something else"),), node="LOAD")
@@ -126,6 +131,7 @@ def test_the_factory_passes_other_specs_to_make_llm_and_keeps_its_errors(assembl
         make_llm("offline")
 
 
+@pytest.mark.extra("planners")
 def test_offline_with_a_tight_call_bound_stops_cleanly(assembly: ir.KnowledgeBase) -> None:
     async def go() -> Run:
         llm = create_llm("offline", kb=assembly, problem="desk_lamp")

@@ -61,6 +61,7 @@ def plan(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     return invoke
 
 
+@pytest.mark.extra("planners")
 def test_a_plan_that_misses_a_part_fails_verification_without_repair(plan) -> None:
     with OpenAIStub(respond=Assembler()) as stub:
         result = plan(stub, "--no-cache")
@@ -68,6 +69,7 @@ def test_a_plan_that_misses_a_part_fails_verification_without_repair(plan) -> No
     assert "TN705" in result.stderr and "is not reached" in result.stderr
 
 
+@pytest.mark.extra("planners")
 def test_a_repair_round_plans_the_responsible_subtree_again_with_the_findings(plan, tmp_path: Path) -> None:
     model = Assembler()
     with OpenAIStub(respond=model) as stub:
@@ -84,6 +86,7 @@ def test_a_repair_round_plans_the_responsible_subtree_again_with_the_findings(pl
     assert len(run.exchanges) == len(model.prompts) and run.complete
 
 
+@pytest.mark.extra("planners")
 def test_repair_rounds_are_bounded(plan, tmp_path: Path) -> None:
     class Stubborn(Assembler):
         def __call__(self, body: dict) -> Step:
@@ -98,6 +101,7 @@ def test_repair_rounds_are_bounded(plan, tmp_path: Path) -> None:
     assert rounds[0] == 1 and rounds[-1] == 2
 
 
+@pytest.mark.extra("planners")
 def test_a_second_run_is_answered_from_the_llm_cache_and_the_switch_turns_it_off(plan, tmp_path: Path) -> None:
     cache = str(tmp_path / "cache")
     with OpenAIStub(respond=Assembler(faulty=False)) as stub:

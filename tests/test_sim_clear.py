@@ -5,12 +5,17 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from test_sim_execute import reference
+from conftest import need_extra
 
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.model import ir
-from thinknet_dsl.sim.execute import Report, Runner, simulate
 from thinknet_dsl.verify.plan import Step
+
+need_extra("sim")
+
+from test_sim_execute import reference  # noqa: E402
+
+from thinknet_dsl.sim.execute import Report, Runner, simulate  # noqa: E402
 
 CLEAR_TABLE = Path(__file__).parent.parent / "examples" / "clear_table.tnet"
 

@@ -8,15 +8,18 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import missing
-from PIL import Image
-from test_sim_execute import reference
+from conftest import missing, need_extra
 
 from thinknet_dsl.cli import main
 from thinknet_dsl.compiler import compile_file
+
+need_extra("sim")
+
+import numpy as np  # noqa: E402
+from PIL import Image  # noqa: E402
+from test_sim_execute import reference  # noqa: E402
 
 ASSEMBLY = Path(__file__).parent.parent / "examples" / "assembly.tnet"
 

@@ -7,17 +7,22 @@ import os
 import tempfile
 from pathlib import Path
 
-import numpy as np
 import pytest
+from conftest import need_extra
 
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime import create_llm, expand, start_run
-from thinknet_dsl.sim.execute import Report, Runner, simulate
-from thinknet_dsl.sim.gripper import Gripper, mount_target
-from thinknet_dsl.sim.state import difference
-from thinknet_dsl.sim.world import SkillError
 from thinknet_dsl.verify.plan import Step, read_plan
+
+need_extra("sim")
+
+import numpy as np  # noqa: E402
+
+from thinknet_dsl.sim.execute import Report, Runner, simulate  # noqa: E402
+from thinknet_dsl.sim.gripper import Gripper, mount_target  # noqa: E402
+from thinknet_dsl.sim.state import difference  # noqa: E402
+from thinknet_dsl.sim.world import SkillError  # noqa: E402
 
 ASSEMBLY = Path(__file__).parent.parent / "examples" / "assembly.tnet"
 
@@ -29,6 +34,7 @@ def kb() -> ir.KnowledgeBase:
 
 def reference(kb: ir.KnowledgeBase, problem: str) -> list[Step]:
     """The plan of `tnetc solve` (Fast Downward) for `problem`."""
+    need_extra("planners")
     from thinknet_dsl.backends.planning.solve import solve
 
     # Fast Downward writes `output.sas` into the working directory: runs that share one clobber it.
@@ -91,6 +97,7 @@ def test_the_reference_plan_of_the_desk_lamp_builds_it(lamp_report: tuple[Report
     assert world.group("shade") == {"shade", "wire", "bulb", "cap", "weight"}
 
 
+@pytest.mark.extra("planners")
 def test_the_offline_runtimes_run_file_builds_the_lamp(kb: ir.KnowledgeBase, tmp_path: Path) -> None:
     async def go():
         llm = create_llm("offline", kb=kb, problem="desk_lamp")

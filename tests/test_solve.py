@@ -133,6 +133,7 @@ HTN = [("assembly", "desk_lamp"), ("stool", "stool"), ("clear_table", "after_din
 RECURSIVE = {"stool": "PlanAssembly", "after_dinner": "UnstackBowls"}  # a task the plan must nest in itself
 
 
+@pytest.mark.extra("planners")
 @pytest.mark.parametrize(("kb_name", "problem"), FLAT)
 def test_fast_downward_plans_reach_the_goal(kbs: dict, kb_name: str, problem: str) -> None:
     kb = kbs[kb_name]
@@ -142,6 +143,7 @@ def test_fast_downward_plans_reach_the_goal(kbs: dict, kb_name: str, problem: st
     assert_reaches_goal(kb, problem, plan)
 
 
+@pytest.mark.extra("planners")
 @pytest.mark.parametrize(("kb_name", "problem"), HTN)
 def test_aries_plans_decompose_the_top_task(kbs: dict, kb_name: str, problem: str) -> None:
     kb = kbs[kb_name]
@@ -157,6 +159,7 @@ def test_aries_plans_decompose_the_top_task(kbs: dict, kb_name: str, problem: st
         assert uses_recursion(tree, RECURSIVE[problem])
 
 
+@pytest.mark.extra("planners")
 @pytest.mark.parametrize("planner", ["fast-downward-opt", "aries"])
 def test_any_installed_planner_can_be_named(kbs: dict, planner: str) -> None:
     plan, _ = solve(kbs["assembly"], "desk_lamp", planner=planner)
@@ -172,6 +175,7 @@ def invoke(*args: str) -> tuple[int, str, str]:
     return result.exit_code, result.stdout, result.stderr
 
 
+@pytest.mark.extra("planners")
 def test_cli_writes_the_plan_file(tmp_path: Path) -> None:
     out = tmp_path / "plan.json"
     code, _, err = invoke(str(ASSEMBLY), "--problem", "desk_lamp", "--hierarchical", "-o", str(out))
@@ -181,6 +185,7 @@ def test_cli_writes_the_plan_file(tmp_path: Path) -> None:
     assert f"{len(plan['subtask_sequence'])} step(s)" in err
 
 
+@pytest.mark.extra("planners")
 def test_no_files_are_left_in_the_temporary_directory(tmp_path: Path) -> None:
     scratch = tmp_path / "tmp"
     scratch.mkdir()
@@ -218,6 +223,7 @@ with OneshotPlanner(name="aries") as planner:
     assert [name for name in set(os.listdir(scratch)) - before if name.startswith("aries-")]
 
 
+@pytest.mark.extra("planners")
 def test_fast_downward_leaves_nothing_in_the_working_directory(
     kbs: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -227,6 +233,7 @@ def test_fast_downward_leaves_nothing_in_the_working_directory(
     assert plan["subtask_sequence"] and list(tmp_path.iterdir()) == [] and Path.cwd() == tmp_path
 
 
+@pytest.mark.extra("planners")
 def test_timeout_gives_a_clear_message() -> None:
     start = time.monotonic()
     code, _, err = invoke(str(ASSEMBLY), "--problem", "solar_car", "--hierarchical", "--timeout", "1")
@@ -235,6 +242,7 @@ def test_timeout_gives_a_clear_message() -> None:
     assert time.monotonic() - start < 30
 
 
+@pytest.mark.extra("planners")
 def test_unreachable_goal_gives_a_clear_message(tmp_path: Path) -> None:
     path = tmp_path / "unreachable.tnet"
     path.write_text(UNREACHABLE, encoding="utf-8")
@@ -245,6 +253,7 @@ def test_unreachable_goal_gives_a_clear_message(tmp_path: Path) -> None:
     assert code == 1 and "within depth 3 (raise --depth)" in err
 
 
+@pytest.mark.extra("planners")
 def test_a_depth_bound_below_what_the_goals_need_is_refused_without_planning() -> None:
     start = time.monotonic()
     code, _, err = invoke(str(ASSEMBLY), "--problem", "solar_car", "--hierarchical", "--depth", "5")
@@ -281,6 +290,7 @@ def test_goals_that_hold_initially_or_need_one_step_give_no_bound(kbs: dict) -> 
     assert shallowest_of(kb, solar.model_copy(update={"goal": ()})) is None
 
 
+@pytest.mark.extra("planners")
 @pytest.mark.parametrize(
     ("args", "message"),
     [

@@ -179,6 +179,7 @@ def test_expands_looks_for_a_node_of_the_task_in_the_tree(pack: ir.KnowledgeBase
     assert not none.passed and none.detail == "no task tree: the planner gave up"
 
 
+@pytest.mark.extra("planners")
 def test_reference_plans_run_every_expectation(
     pack: ir.KnowledgeBase, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

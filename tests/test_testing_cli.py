@@ -54,6 +54,7 @@ def line_of(path: Path, text: str) -> int:
     return next(i for i, line in enumerate(path.read_text().splitlines(), 1) if text in line)
 
 
+@pytest.mark.extra("planners")
 def test_exit_codes_tell_passed_failed_review_and_no_tests(run, suite: Path) -> None:
     assert run(str(suite), "-k", "passing").exit_code == 0
     review = run(str(suite), "-k", "needs_review")
@@ -80,6 +81,7 @@ def test_a_file_without_tests_and_a_broken_file(run, tmp_path: Path, suite: Path
     assert run(str(tmp_path / "missing.tnet")).exit_code == 2
 
 
+@pytest.mark.extra("planners")
 def test_junit_xml_is_written_for_ci(run, tmp_path: Path, suite: Path) -> None:
     out = tmp_path / "junit.xml"
     assert run(str(suite), "--junit", str(out)).exit_code == 1
@@ -95,6 +97,7 @@ def test_junit_xml_is_written_for_ci(run, tmp_path: Path, suite: Path) -> None:
     assert "test(s)" not in unwritable.output
 
 
+@pytest.mark.extra("planners")
 def test_a_replayed_run_is_tested_against_its_tree(run, tmp_path: Path, suite: Path) -> None:
     (tmp_path / "runs").mkdir()
     planned = CliRunner().invoke(
@@ -134,12 +137,14 @@ test wrong_problem {
     )
 
 
+@pytest.mark.extra("planners")
 def test_the_desk_lamp_test_of_the_assembly_example_passes(run) -> None:
     result = run(str(ASSEMBLY), "-k", "desk_lamp")
     assert result.exit_code == 0, result.output
     assert "PASS   desk_lamp_builds  (reference plan by fast-downward (flat)" in result.stdout
 
 
+@pytest.mark.extra("planners")
 def test_hierarchical_reference_plans_bring_their_own_tree(run) -> None:
     result = run(str(ASSEMBLY), "-k", "desk_lamp", "--hierarchical", "-v")
     assert result.exit_code in (0, 1), result.output  # aries's plans vary in length: 25 or 29 steps
@@ -147,6 +152,7 @@ def test_hierarchical_reference_plans_bring_their_own_tree(run) -> None:
     assert "PASS check expands PlanAssembly: 1 `PlanAssembly` node(s) in the tree (the planner's tree)" in result.stdout
 
 
+@pytest.mark.extra("planners")
 def test_an_unknown_planner_is_a_usage_error(run, suite: Path) -> None:
     result = run(str(suite), "--planner", "nope")
     assert result.exit_code == 2 and "error: no installed planner `nope`" in result.stderr

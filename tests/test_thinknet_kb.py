@@ -281,7 +281,8 @@ def test_export_from_source() -> None:
 
 
 def test_export_of_general_patterns_lists_examples() -> None:
-    patterns = pytest.importorskip("thinknet_dsl.model.patterns")
+    from thinknet_dsl.model import patterns
+
     module = parse_text("domain d task T { subtasks A, B sequence A B? | B+ } action A {} action B {}").module
     exported = export_kb(knowledge_base(module))
     task = declarations(module)["T"]

@@ -104,6 +104,7 @@ def codes(report: Report) -> list[str]:
 # ----------------------------------------------------------------------------- valid plans
 
 
+@pytest.mark.extra("planners")
 def test_lamp_plan_is_valid_and_has_a_decomposition(assembly: ir.KnowledgeBase) -> None:
     assert len(LAMP) == 21
     report = run(assembly, "desk_lamp", LAMP)
@@ -331,6 +332,7 @@ FAULTS = {
 }
 
 
+@pytest.mark.extra("planners")
 @pytest.mark.parametrize("fault", sorted(FAULTS))
 def test_unified_planning_agrees_on_every_case(assembly: ir.KnowledgeBase, fault: str) -> None:
     report = run(assembly, "desk_lamp", FAULTS[fault]())
@@ -413,6 +415,7 @@ def plan_file(path: Path, steps: list[Step], **extra: object) -> str:
     return str(path)
 
 
+@pytest.mark.extra("planners")
 def test_cli_valid_plan_exits_0_and_names_the_validators(cli, tmp_path: Path) -> None:
     result = cli(str(ASSEMBLY), "--problem", "desk_lamp", plan_file(tmp_path / "p.json", LAMP))
     assert result.exit_code == 0, result.output
@@ -499,12 +502,13 @@ def test_cli_top_option_decomposes_another_task(cli, tmp_path: Path) -> None:
 # ----------------------------------------------------------------------------- the planners' own plans
 
 
+@pytest.mark.extra("planners")
 @pytest.mark.parametrize(("path", "problem"), [(ASSEMBLY, "desk_lamp"), (CLEAR_TABLE, "after_dinner")])
 def test_the_hierarchical_planners_plans_verify(path: Path, problem: str) -> None:
-    solve = pytest.importorskip("thinknet_dsl.backends.planning.solve")
-    pytest.importorskip("up_aries")
+    from thinknet_dsl.backends.planning.solve import solve
+
     kb = compile_file(path).kb
-    found, _ = solve.solve(kb, problem, hierarchical=True, timeout=60)
+    found, _ = solve(kb, problem, hierarchical=True, timeout=60)
     plan, diagnostics = parse_plan(json.dumps(found), "solved.json")
     assert diagnostics == [] and plan.roots
     report = verify(kb, kb.problems[problem], plan)

@@ -15,8 +15,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from conftest import need_extra
 
-pytest.importorskip("pygls")
+need_extra("lsp")
 
 MEMORY = 1_500_000_000  # bytes of address space each server may take
 TEXT = "type part\naction Pick(p: part) { }\n"

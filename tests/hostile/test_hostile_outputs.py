@@ -123,6 +123,7 @@ def test_plan_under_a_file_is_refused_naming_the_file(run, tmp_path: Path) -> No
     assert "cannot write `notes.txt/run.json`: `notes.txt` is a file, not a folder" in result.stderr
 
 
+@pytest.mark.extra("planners")
 def test_a_shipped_run_json_tmp_symlink_has_no_effect(run, tmp_path: Path) -> None:
     target = tmp_path / "target.txt"
     target.write_text("precious\n", encoding="utf-8")
@@ -135,12 +136,14 @@ def test_a_shipped_run_json_tmp_symlink_has_no_effect(run, tmp_path: Path) -> No
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.json", "run.json.tmp", "target.txt"]  # no temporary left
 
 
+@pytest.mark.extra("planners")
 def test_plan_into_a_missing_folder_makes_it(run, tmp_path: Path) -> None:
     result = run(*PLAN, "-o", "missing/dir/run.json")
     assert result.exit_code == 0, result.output
     assert Run.load(tmp_path / "missing" / "dir" / "run.json").complete
 
 
+@pytest.mark.extra("planners")
 def test_a_run_file_that_cannot_be_written_mid_run_is_a_clean_usage_error(
     run, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
 ) -> None:
@@ -170,6 +173,7 @@ def test_max_depth_beyond_what_a_run_file_holds_is_a_usage_error(run, tmp_path: 
 # ----------------------------------------------------------------------------- concurrent writers
 
 
+@pytest.mark.extra("planners")
 def test_four_concurrent_plans_onto_one_file_never_crash_and_leave_a_whole_run(tmp_path: Path) -> None:
     command = [sys.executable, "-m", "thinknet_dsl.cli", *PLAN, "-o", "same.json"]
     processes = [
@@ -204,6 +208,7 @@ def test_run_saves_racing_from_eight_processes_leave_one_whole_file(tmp_path: Pa
 # ----------------------------------------------------------------------------- eval, compile, import, graph, test, sim
 
 
+@pytest.mark.extra("planners")
 def test_eval_json_into_a_missing_folder_makes_it(run, tmp_path: Path) -> None:
     result = run("eval", "--no-cache", ASSEMBLY, "--problem", "desk_lamp", "--no-simulate", "--json", "missing/x")
     assert result.exit_code == 0, result.output
@@ -300,8 +305,8 @@ def test_simulate_json_onto_a_symlink_is_refused_before_simulating(run, tmp_path
     assert result.stdout == "" and target.read_text(encoding="utf-8") == "precious\n"
 
 
+@pytest.mark.extra("sim")
 def test_simulate_json_into_a_missing_folder_makes_it(run, tmp_path: Path, empty_plan: Path) -> None:
-    pytest.importorskip("mujoco")
     result = run("simulate", "--no-cache", ASSEMBLY, empty_plan, "--problem", "desk_lamp", "--json", "new/r.json")
     assert result.exit_code == 1 and "all 0 steps ran; 0 of 5 goals hold" in result.stdout
     assert json.loads((tmp_path / "new" / "r.json").read_text(encoding="utf-8"))["steps"] == []

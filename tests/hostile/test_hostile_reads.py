@@ -427,15 +427,13 @@ def test_no_excerpt_of_a_file_that_was_not_read_as_source(project: Path, tmp_pat
     assert MARKER not in text and '1 | domain shop "a shop"' in text
 
 
-@pytest.mark.parametrize("command", ["verify", "simulate", "import"])
+@pytest.mark.parametrize("command", ["verify", pytest.param("simulate", marks=pytest.mark.extra("sim")), "import"])
 def test_no_excerpt_of_a_plan_or_json_file(project: Path, tmp_path: Path, command: str) -> None:
     """A plan, run or JSON knowledge base that is not JSON is reported at its line, never quoted."""
     secret = Path(secret_path(tmp_path))
     if command == "import":
         result = cli("import", str(secret), "-o", "imported.tnet")
     else:
-        if command == "simulate":
-            pytest.importorskip("mujoco")
         kb(project, "")
         result = cli(command, "kb.tnet", str(secret), "--problem", "desk")
     assert result.exit_code in (1, 2), result.output
