@@ -188,7 +188,7 @@ def test_tnetc_plan_fails_the_node_of_a_deep_reply_and_keeps_it(tmp_path: Path, 
         done = tnetc(tmp_path, "--llm", "openai:m", "--base-url", stub.base_url, "--retries", "0", "--no-llm-cache")
     assert done.returncode == 1 and len(stub.requests) == 1
     assert "node `Top` failed: node `Top`" in done.stderr and "Traceback" not in done.stderr
-    assert "the reply's JSON is beyond a bound: nested deeper than 128 levels (at bracket 129)" in done.stderr
+    assert "the reply's JSON is beyond a bound: nested deeper than 128 levels (at character 129)" in done.stderr
     run = Run.load(tmp_path / "run.json")
     (exchange,) = run.exchanges  # the first call, saved
     assert exchange.node == "Top" and exchange.reply.text == deep and not exchange.accepted
