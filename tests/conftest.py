@@ -19,6 +19,14 @@ from packaging.requirements import Requirement
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 NODE_TOOLS = Path(__file__).parent / "node"
+
+#: `python -c MEASURED COMMAND...` runs COMMAND and reports its peak memory (KiB) as the last line
+#: of standard error. The measuring parent keeps the forking pytest's own memory out of the figure
+#: (Linux keeps a process's pre-exec peak in its ru_maxrss).
+MEASURED = (
+    "import resource, subprocess, sys; code = subprocess.call(sys.argv[1:]); "
+    "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); sys.exit(code)"
+)
 PYPROJECT = Path(__file__).parent.parent / "pyproject.toml"
 
 

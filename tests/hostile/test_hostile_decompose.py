@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import MEASURED
 
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.jsontext import PRETTY_DEPTH, dumps
@@ -48,13 +49,6 @@ def kb_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def _limit_memory() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY, MEMORY))
-
-
-#: Runs its arguments and reports their peak memory (KiB) as the last line of standard error.
-MEASURED = (
-    "import resource, subprocess, sys; code = subprocess.call(sys.argv[1:]); "
-    "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); sys.exit(code)"
-)
 
 
 def verify(kb_file: Path, plan: Path, *options: str) -> tuple[int, str, str, float, int]:

@@ -19,6 +19,7 @@ from pathlib import Path
 import jinja2
 import pytest
 from click.testing import CliRunner
+from conftest import MEASURED
 
 from thinknet_dsl import render
 from thinknet_dsl.backends.prompt import PackageTemplates, PromptEmitter, TemplateProblem
@@ -231,13 +232,6 @@ def test_the_project_root_is_the_nearest_marked_folder(tmp_path: Path, monkeypat
 
 
 # ----------------------------------------------------------------------------- devices, FIFOs, sizes
-
-
-#: Runs its arguments and reports their peak memory (KiB) as the last line of standard error.
-MEASURED = (
-    "import resource, subprocess, sys; code = subprocess.call(sys.argv[1:]); "
-    "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); sys.exit(code)"
-)
 
 
 def timed(*args: str, cwd: Path) -> tuple[subprocess.CompletedProcess, float, float]:
