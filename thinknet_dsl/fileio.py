@@ -11,6 +11,7 @@ and integer digits, and mends lone surrogates, so no reply or file can crash wha
 from __future__ import annotations
 
 import errno
+import functools
 import json
 import os
 import re
@@ -38,7 +39,8 @@ def max_file_bytes() -> int:
     return int(value) if value.isdigit() and int(value) > 0 else DEFAULT_MAX_FILE_BYTES
 
 
-def _kind(mode: int) -> str:
+def kind_of(mode: int) -> str:
+    """What a non-regular file is, for messages: `a FIFO`, `a folder`, ..."""
     for test, name in (
         (stat.S_ISDIR, "a folder"),
         (stat.S_ISFIFO, "a FIFO"),
@@ -61,7 +63,7 @@ def read_bytes(path: str | Path, limit: int | None = None) -> bytes:
     try:
         mode = os.fstat(fd).st_mode
         if not stat.S_ISREG(mode):
-            raise FileRefused(errno.EINVAL, f"it is {_kind(mode)}, not a regular file", str(path))
+            raise FileRefused(errno.EINVAL, f"it is {kind_of(mode)}, not a regular file", str(path))
         chunks: list[bytes] = []
         size = 0
         while chunk := os.read(fd, min(1 << 20, limit + 1 - size)):
@@ -91,14 +93,34 @@ def check_writable(path: str | Path) -> None:
     except FileNotFoundError:
         return
     if not stat.S_ISREG(mode):
-        raise FileRefused(errno.EEXIST, f"it is {_kind(mode)}; remove it or choose another output path", str(path))
+        raise FileRefused(errno.EEXIST, f"it is {kind_of(mode)}; remove it or choose another output path", str(path))
 
 
-def write_atomic(path: str | Path, data: str | bytes, *, replace_links: bool = False) -> None:
-    """Write `data` (text as UTF-8) to `path` whole: a unique temporary file in its folder, then a
-    rename. Missing folders are created. An existing `path` that is not a regular file is refused
-    (`FileRefused`), except that `replace_links=True` (for tnetc's own cache files) replaces a
-    symlink instead of refusing it; the link's target is never written."""
+@functools.cache
+def _umask() -> int:
+    # Read by setting it; the brief value set is the most private one, so a file another thread
+    # creates meanwhile is never more open than it should be.
+    mask = os.umask(0o077)
+    os.umask(mask)
+    return mask
+
+
+def _ordinary_mode(path: Path) -> int:
+    """The permissions an ordinary write of `path` leaves: those of the regular file replaced, or
+    `0666` less the umask for a new one."""
+    try:
+        status = os.lstat(path)
+    except FileNotFoundError:
+        return 0o666 & ~_umask()
+    return stat.S_IMODE(status.st_mode) if stat.S_ISREG(status.st_mode) else 0o666 & ~_umask()
+
+
+def write_atomic(path: str | Path, data: str | bytes, *, replace_links: bool = False, mode: int | None = None) -> None:
+    """Write `data` (text as UTF-8) to `path` whole: a unique temporary file in its folder, given
+    `mode` (default: the permissions an ordinary write leaves), then a rename. Missing folders are
+    created. An existing `path` that is not a regular file is refused (`FileRefused`), except that
+    `replace_links=True` (for tnetc's own cache files) replaces a symlink instead of refusing it;
+    the link's target is never written."""
     path = Path(path)
     if not replace_links:
         check_writable(path)
@@ -106,10 +128,12 @@ def write_atomic(path: str | Path, data: str | bytes, *, replace_links: bool = F
         raise FileRefused(errno.EISDIR, "it is a folder", str(path))
     path.parent.mkdir(parents=True, exist_ok=True)
     payload = data.encode("utf-8") if isinstance(data, str) else data
+    final_mode = _ordinary_mode(path) if mode is None else mode
     fd, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as out:
             out.write(payload)
+            os.fchmod(out.fileno(), final_mode)
         os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
@@ -206,8 +230,3 @@ def load_json(text: str | bytes, *, max_bytes: int | None = None, max_depth: int
     _check_depth(text, max_depth)
     value = json.loads(text, parse_int=_parse_int)
     return _mend_surrogates(value) if _SURROGATE_ESCAPE.search(text) or _has_surrogate(text) else value
-
-
-def read_json(path: str | Path, *, max_depth: int = MAX_JSON_DEPTH) -> Any:
-    """`load_json` of a file read with `read_bytes`."""
-    return load_json(read_bytes(path), max_depth=max_depth)

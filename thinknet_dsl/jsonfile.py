@@ -1,6 +1,6 @@
 """The JSON files tnetc reads (plan, run, replay and knowledge-base files), read the bounded way.
 
-`read` and `parse` are `fileio.read_json` and `fileio.load_json` (regular files only, a size
+`read` and `parse` are `fileio.read_bytes` and `fileio.load_json` (regular files only, a size
 limit, bounded nesting and integer digits, lone surrogates mended) with every way a file can
 fail as one `JSONFileError` that says why and, where it can, at which line and column; each
 reader turns it into its own located error.

@@ -3,29 +3,24 @@
 An output is never written through what a repository may have planted: an existing symlink,
 FIFO, device or folder where a file goes (or anything but a real folder where a folder goes) is
 refused with `FileRefused`, as is a path under a file. Files go through `fileio.write_atomic` (a
-unique temporary beside the target, then a rename: concurrent writers never clash, the last one
-wins whole) and then get the permissions an ordinary write gives: those of the file replaced, or
-`0666` less the umask for a new one (`write_atomic`'s temporary is private, `0600`).
+unique temporary beside the target, with the permissions an ordinary write gives, then a rename:
+concurrent writers never clash, the last one wins whole).
 """
 
 from __future__ import annotations
 
 import errno
-import functools
 import os
 import stat
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from thinknet_dsl.fileio import FileRefused, check_writable, write_atomic
-from thinknet_dsl.fileio import _kind as _special_kind
-
-_NO_FOLLOW = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+from thinknet_dsl.fileio import FileRefused, check_writable, kind_of, write_atomic
 
 
 def _kind(mode: int) -> str:
-    return "a file" if stat.S_ISREG(mode) else _special_kind(mode)
+    return "a file" if stat.S_ISREG(mode) else kind_of(mode)
 
 
 def _check_parents(path: Path) -> None:
@@ -81,33 +76,12 @@ def make_folder(path: str | Path) -> Path:
     return path
 
 
-@functools.cache
-def _umask() -> int:
-    # Read by setting it; the brief value set is the most private one, so a file another thread
-    # creates meanwhile is never more open than it should be.
-    mask = os.umask(0o077)
-    os.umask(mask)
-    return mask
-
-
 def write_file(path: str | Path, data: str | bytes) -> None:
     """Write `data` (text as UTF-8) to `path` whole, after `check_file`; missing folders are made."""
     path = Path(path)
     with _naming(path):
         check_file(path)
-        try:
-            mode = stat.S_IMODE(os.stat(path).st_mode)
-        except FileNotFoundError:
-            mode = 0o666 & ~_umask()
         write_atomic(path, data)
-    try:  # the file just renamed there, never what a link put in its place since
-        fd = os.open(path, _NO_FOLLOW)
-    except OSError:
-        return  # replaced meanwhile: it keeps the private mode, or is another writer's
-    try:
-        os.fchmod(fd, mode)
-    finally:
-        os.close(fd)
 
 
 def cannot_write(path: str | Path, error: OSError) -> str:

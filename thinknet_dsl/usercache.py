@@ -157,14 +157,14 @@ class CacheFolder:
         if key is None or len(MAGIC) + 65 + len(payload) > MAX_ENTRY_BYTES:  # 65: the HMAC in hex, a newline
             return
         if self._folders_ready(path, create=True):
-            write_atomic(path, _header(key, name, context, payload) + b"\n" + payload, replace_links=True)
+            write_atomic(path, _header(key, name, context, payload) + b"\n" + payload, replace_links=True, mode=0o600)
 
     def keep_out_of_git(self) -> None:
         """Give the folder a `.gitignore` of `*` unless it has one (a planted link is replaced)."""
         path = self.root / ".gitignore"
         usable = secret_key() is not None and self._folders_ready(path, create=True)
         if usable and (path.is_symlink() or not path.is_file()):
-            write_atomic(path, "*\n", replace_links=True)
+            write_atomic(path, "*\n", replace_links=True, mode=0o600)
 
     def _folders_ready(self, path: Path, create: bool) -> bool:
         """Whether each folder on the way to `path` is a real folder, made when missing if
