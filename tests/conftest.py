@@ -12,11 +12,19 @@ from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 from packaging.requirements import Requirement
 
 # Before dm_control is first imported: no test renders in this process (the rendering test runs
 # `tnetc simulate` in a subprocess with MUJOCO_GL=egl).
 os.environ.setdefault("MUJOCO_GL", "disable")
+
+# Property tests explore new random examples on every local run; in CI they replay a fixed
+# sequence, so that a submission's result does not depend on the draw (a found failure becomes an
+# `@example` of its test).
+settings.register_profile("ci", derandomize=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 NODE_TOOLS = Path(__file__).parent / "node"
 

@@ -7,7 +7,7 @@ import unicodedata
 from pathlib import Path
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from thinknet_dsl.backends.thinknet_kb import read_kb_json
@@ -413,6 +413,7 @@ TEXT = st.text(st.one_of(st.sampled_from(' \n\t"\\/u{}'), st.characters(codec="u
 
 @settings(max_examples=300, deadline=None)
 @given(TEXT, TEXT)
+@example(doc="0\r0", description="")  # a lone CR ends a `///` line: such a doc must become a string
 def test_random_text_round_trips(doc: str, description: str) -> None:
     action = ir.Action(
         name="A", doc=doc, params=(ir.Param(name="x", type=ir.TypeRef(name="text"), description=description),)

@@ -43,7 +43,7 @@ from typing import Any, NamedTuple
 
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
-from thinknet_dsl.syntax.lines import normalize
+from thinknet_dsl.syntax.lines import normalize, split_lines
 from thinknet_dsl.syntax.parse import fold, parse_text, string_value
 from thinknet_dsl.syntax.placement import place
 
@@ -225,7 +225,7 @@ def _fit(prefix: str, value: _Value) -> str:
 
 def _doc_comment(doc: str) -> str | None:
     """`doc` as `///` lines wrapped to `WIDTH`, or None when reading them back would not give `doc`."""
-    lines = [piece for line in doc.split("\n") for piece in _wrap(line, WIDTH - 4)]
+    lines = [piece for line in split_lines(doc) for piece in _wrap(line, WIDTH - 4)]
     if fold("\n".join(lines).strip()) != doc:
         return None
     return "".join(f"///{' ' + line if line else ''}\n" for line in lines) if doc else ""
