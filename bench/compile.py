@@ -33,7 +33,7 @@ from synthetic import synthetic_kb
 from thinknet_dsl.backends.prompt import emit_prompts
 from thinknet_dsl.check import check
 from thinknet_dsl.compiler import compile_file
-from thinknet_dsl.model.resolve import merge
+from thinknet_dsl.syntax.load import merge
 from thinknet_dsl.syntax.parse import grammar_text, parse_text
 
 ROOT = Path(__file__).parent.parent

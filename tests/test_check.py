@@ -14,10 +14,12 @@ from typing import NamedTuple
 
 import pytest
 
-from thinknet_dsl.check import RULE_DOCS, check
-from thinknet_dsl.diagnostics import CODES, Diagnostic, did_you_mean
+from thinknet_dsl.check import RULES, check
+from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.diagnostics.codes import CODES
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.resolve import load
+from thinknet_dsl.suggest import did_you_mean
+from thinknet_dsl.syntax.load import load
 
 EXAMPLES = sorted(Path(__file__).parent.parent.joinpath("examples").glob("*.tnet"))
 MARK = "»"
@@ -481,15 +483,15 @@ def test_every_checker_code_has_a_fixture_and_documentation() -> None:
     by_resolver = {"TN205", "TN211"}
     checker_codes = {c for c in CODES if c[2] in "2345"} - by_resolver
     assert {case.code for case in CASES} == checker_codes
-    assert set(RULE_DOCS) == checker_codes
-    for code, doc in RULE_DOCS.items():
+    assert set(RULES.docs()) == checker_codes
+    for code, doc in RULES.docs().items():
         sections = [line for line in doc.splitlines() if line.startswith("## ")]
         assert sections == ["## What it does", "## Why is this bad?", "## Example", "## Use instead"], code
 
 
-@pytest.mark.parametrize("code", sorted(RULE_DOCS))
+@pytest.mark.parametrize("code", sorted(RULES.docs()))
 def test_documented_example_shows_the_code_and_its_fix_does_not(tmp_path: Path, code: str) -> None:
-    example, fix = re.findall(r"```tnet\n(.*?)```", RULE_DOCS[code], re.DOTALL)
+    example, fix = re.findall(r"```tnet\n(.*?)```", RULES.docs()[code], re.DOTALL)
     assert code in {d.code for d in diagnose(tmp_path, example)[0]}
     fixed = {d.code for d in diagnose(tmp_path, fix)[0]}
     assert code not in fixed and not any(c.startswith("TN1") for c in fixed)

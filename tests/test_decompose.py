@@ -17,12 +17,7 @@ from hypothesis import strategies as st
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.calls import bind_arguments
-from thinknet_dsl.verify.decompose import (
-    DecompositionLimit,
-    check_tree,
-    explain_sequence,
-    parse_sequence,
-)
+from thinknet_dsl.verify.decompose import DecompositionLimit, check_tree, explain_sequence, parse_sequence
 from thinknet_dsl.verify.plan import Node, Step, leaves
 
 TOY = """\

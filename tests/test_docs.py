@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from thinknet_dsl.check.reference import explain, markdown
-from thinknet_dsl.diagnostics import CODES
+from thinknet_dsl.diagnostics.codes import CODES
+from thinknet_dsl.lint.reference import explain, markdown
 from thinknet_dsl.syntax.parse import parse_text
 
 ROOT = Path(__file__).parent.parent
@@ -17,7 +17,7 @@ TNET_BLOCK = re.compile(r"```tnet\n(.*?)```", re.DOTALL)
 
 def test_diagnostics_page_is_generated_from_the_rules() -> None:
     page = (ROOT / "docs" / "diagnostics.md").read_text(encoding="utf-8")
-    assert page == markdown(), "regenerate: python -m thinknet_dsl.check.reference > docs/diagnostics.md"
+    assert page == markdown(), "regenerate: python -m thinknet_dsl.lint.reference > docs/diagnostics.md"
 
 
 def test_cli_reference_is_generated_from_the_commands() -> None:

@@ -14,10 +14,11 @@ import jsonschema
 import pytest
 from click.testing import CliRunner
 
-from thinknet_dsl.check.reference import explain
 from thinknet_dsl.cli import main
-from thinknet_dsl.diagnostics import CODES, Diagnostic
+from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.diagnostics.codes import CODES
 from thinknet_dsl.lint.github import annotation, annotations, escape_data, escape_property
+from thinknet_dsl.lint.reference import explain
 from thinknet_dsl.model.ir import Span
 
 FIXTURE = Path(__file__).parent / "data" / "lint"

@@ -30,7 +30,7 @@ from thinknet_dsl.llm import (
     strict_schema,
 )
 from thinknet_dsl.llm.openai import retry_after_seconds
-from thinknet_dsl.model.resolve import load
+from thinknet_dsl.syntax.load import load
 
 KEY = "sk-test-0123456789abcdef-SECRET"
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from thinknet_dsl.lsp.incremental import IncrementalParser
-from thinknet_dsl.model import resolve
+from thinknet_dsl.syntax.load import load
 from thinknet_dsl.syntax.parse import parse_text
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
@@ -62,8 +62,8 @@ def test_load_parses_through_the_given_parser(tmp_path: Path) -> None:
         seen.append(path)
         return parse_text(text, path)
 
-    resolve.load(tmp_path / "kb.tnet", parse=spy)
-    resolve.load(tmp_path / "kb.tnet")
+    load(tmp_path / "kb.tnet", parse=spy)
+    load(tmp_path / "kb.tnet")
     assert len(seen) == 1 and seen[0].endswith("kb.tnet")
 
 

@@ -14,9 +14,9 @@ from jinja2 import meta
 
 from thinknet_dsl.backends import prompt
 from thinknet_dsl.backends.prompt import TemplateProblem, emit_prompts, render_prompt, thinknet_input
-from thinknet_dsl.backends.schema import UnknownName
 from thinknet_dsl.model import ir, patterns
-from thinknet_dsl.model.resolve import load
+from thinknet_dsl.model.lookup import UnknownName
+from thinknet_dsl.syntax.load import load
 
 KIT = """
 domain kit "Build small kits with one arm."

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from thinknet_dsl.model.resolve import load
+from thinknet_dsl.syntax.load import load
 
 
 @pytest.fixture

@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from thinknet_dsl.compiler import compile_file
-from thinknet_dsl.diagnostics import CODES
+from thinknet_dsl.diagnostics.codes import CODES
 
 EXAMPLES = sorted(Path(__file__).parent.parent.joinpath("examples").glob("*.tnet"))
 SEED_TEXT = "\n".join(p.read_text(encoding="utf-8") for p in EXAMPLES) or "task T { sequence A }"

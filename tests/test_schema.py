@@ -8,9 +8,10 @@ from pathlib import Path
 import pytest
 from jsonschema import Draft202012Validator
 
-from thinknet_dsl.backends.schema import UnknownName, emit_schemas, reply_schema
+from thinknet_dsl.backends.schema import emit_schemas, reply_schema
 from thinknet_dsl.model import calls, ir
-from thinknet_dsl.model.resolve import load
+from thinknet_dsl.model.lookup import UnknownName
+from thinknet_dsl.syntax.load import load
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

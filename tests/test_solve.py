@@ -265,7 +265,7 @@ def test_a_depth_bound_below_what_the_goals_need_is_refused_without_planning() -
 def shallowest_of(kb: ir.KnowledgeBase, problem: ir.Problem) -> tuple[int, str] | None:
     from thinknet_dsl.backends.planning.depth import shallowest
     from thinknet_dsl.backends.planning.hierarchy import compile_hierarchy
-    from thinknet_dsl.verify.decompose import default_top
+    from thinknet_dsl.model.lookup import default_top
 
     return shallowest(kb, compile_hierarchy(kb), problem, default_top(kb, problem))
 

@@ -12,7 +12,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from thinknet_dsl.backends.thinknet_kb import export_kb, import_kb
-from thinknet_dsl.diagnostics import Severity
+from thinknet_dsl.diagnostics.codes import Severity
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.compare import strip_spans
 from thinknet_dsl.syntax.format import format_module

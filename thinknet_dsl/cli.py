@@ -13,7 +13,8 @@ from pathlib import Path
 import click
 
 from thinknet_dsl import render
-from thinknet_dsl.diagnostics import Diagnostic, did_you_mean, has_errors
+from thinknet_dsl.diagnostics import Diagnostic, has_errors
+from thinknet_dsl.suggest import did_you_mean
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -345,12 +346,13 @@ def compile_command(
     compilation = _usable(file, cache_dir, no_cache, "Nothing was written.", problem=problem)
     from thinknet_dsl import output
     from thinknet_dsl.backends.errors import BackendError
+    from thinknet_dsl.model.lookup import UnknownName
 
     written: list[Path] = []
     for target in targets:
         try:
             written += TARGETS[target](compilation.kb, out, problem, templates)
-        except BackendError as error:
+        except (BackendError, UnknownName) as error:
             _fail(str(error), EXIT_FINDINGS)
         except OSError as error:
             _fail(output.cannot_write(error.filename or out, error))

@@ -19,9 +19,10 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict
 
 from thinknet_dsl import collector, fileio
-from thinknet_dsl.diagnostics import CODES, Diagnostic, has_errors
+from thinknet_dsl.diagnostics import Diagnostic, has_errors
+from thinknet_dsl.diagnostics.codes import CODES
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.resolve import display_path, load
+from thinknet_dsl.syntax.load import display_path, load
 from thinknet_dsl.syntax.parse import grammar_text
 from thinknet_dsl.usercache import CacheFolder
 

@@ -11,7 +11,8 @@ import json
 from collections import Counter
 from collections.abc import Callable, Collection, Sequence
 
-from thinknet_dsl.diagnostics import CODES, Diagnostic
+from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.diagnostics.codes import CODES
 from thinknet_dsl.fileio import read_text
 from thinknet_dsl.syntax.lines import split_lines
 

@@ -29,7 +29,7 @@ from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.lsp.incremental import IncrementalParser
 from thinknet_dsl.lsp.workspace import Parses, check_buffer
 from thinknet_dsl.model.ir import Span
-from thinknet_dsl.model.resolve import load
+from thinknet_dsl.syntax.load import load
 
 MARKER = "TNETC-SECRET-5b1e0c9d"
 PACKAGE = Path(__file__).resolve().parents[2]

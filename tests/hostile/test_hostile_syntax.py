@@ -22,8 +22,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from thinknet_dsl import limits
-from thinknet_dsl.check.reference import explain
 from thinknet_dsl.compiler import compile_file
+from thinknet_dsl.lint.reference import explain
 from thinknet_dsl.model import ir
 from thinknet_dsl.render import text as render_text
 from thinknet_dsl.syntax.comments import comments

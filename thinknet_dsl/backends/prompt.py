@@ -28,18 +28,13 @@ from jinja2.sandbox import SandboxedEnvironment
 
 from thinknet_dsl.backends.errors import BackendError
 from thinknet_dsl.backends.sandbox import BoundedEnvironment, TemplateLimit
-from thinknet_dsl.backends.schema import (
-    UnknownName,
-    find_problem,
-    find_task,
-    subtask_description,
-    subtask_params,
-)
-from thinknet_dsl.diagnostics import did_you_mean
+from thinknet_dsl.backends.schema import subtask_description, subtask_params
 from thinknet_dsl.fileio import read_text
 from thinknet_dsl.model import calls, ir, patterns
+from thinknet_dsl.model.lookup import UnknownName, find_problem, find_task
 from thinknet_dsl.output import make_folder, write_file
 from thinknet_dsl.project import printable, template_name_problem
+from thinknet_dsl.suggest import did_you_mean
 
 TASK_TEMPLATE = "task.j2"
 MANAGER_TEMPLATE = "manager.j2"

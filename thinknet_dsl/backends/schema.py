@@ -11,44 +11,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from thinknet_dsl.backends.errors import BackendError
-from thinknet_dsl.diagnostics import did_you_mean
 from thinknet_dsl.model import ir, patterns
+from thinknet_dsl.model.lookup import find_problem, find_task
 from thinknet_dsl.output import make_folder, write_file
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 
 _JSON_TYPES = {"text": "string", "int": "integer", "float": "number", "bool": "boolean"}
-
-
-class UnknownName(BackendError, KeyError):
-    """A task or problem name that the knowledge base does not declare."""
-
-    def __init__(self, message: str) -> None:
-        super().__init__(message)
-        self.message = message
-
-    def __str__(self) -> str:
-        return self.message
-
-
-def _lookup(what: str, name: str, table: dict):
-    if name in table:
-        return table[name]
-    hint = did_you_mean(name, table)
-    raise UnknownName(f"unknown {what} `{name}`" + (f"; {hint}" if hint else ""))
-
-
-def find_task(kb: ir.KnowledgeBase, name: str) -> ir.Task:
-    """The non-terminal task word `name`, or `UnknownName` with a suggestion."""
-    if name in kb.actions:
-        raise UnknownName(f"`{name}` is an action, not a task: only tasks are expanded by a planner")
-    return _lookup("task", name, kb.tasks)
-
-
-def find_problem(kb: ir.KnowledgeBase, name: str | None) -> ir.Problem | None:
-    """The problem `name` (None for None), or `UnknownName` with a suggestion."""
-    return None if name is None else _lookup("problem", name, kb.problems)
 
 
 def subtask_description(kb: ir.KnowledgeBase, subtask: ir.Subtask) -> str:

@@ -36,9 +36,10 @@ from typing import Any
 
 from thinknet_dsl import jsonfile
 from thinknet_dsl.backends.errors import BackendError
-from thinknet_dsl.diagnostics import Diagnostic, Severity
+from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.diagnostics.codes import Severity
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.resolve import display_path, identifier
+from thinknet_dsl.syntax.load import display_path, identifier
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _DOTTED = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*")

@@ -2,7 +2,7 @@
 
 Rules live in `names` (TN2xx: names, arity, types), `tasks` (TN3xx: task structure and
 entities) and `problems` (TN4xx, TN5xx: problems, examples, tests); each is one function
-registered with `@rule(CODE)`, whose docstring documents the code (`RULE_DOCS`).
+registered with `@rule(CODE)`, whose docstring documents the code (`RULES.docs()`).
 """
 
 from __future__ import annotations
@@ -11,11 +11,11 @@ from collections.abc import Iterable
 
 from thinknet_dsl import collector
 from thinknet_dsl.check import names, problems, tasks  # noqa: F401  (registers the rules)
-from thinknet_dsl.check.context import RULE_DOCS, RULES, Context
+from thinknet_dsl.check.context import RULES, Context
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
 
-__all__ = ["RULE_DOCS", "check"]
+__all__ = ["RULES", "check"]
 
 
 def check(kb: ir.KnowledgeBase, broken_names: Iterable[str] = frozenset()) -> list[Diagnostic]:
@@ -26,5 +26,4 @@ def check(kb: ir.KnowledgeBase, broken_names: Iterable[str] = frozenset()) -> li
     """
     context = Context(kb, broken_names)
     with collector.paused():
-        found = [diagnostic for _, run in RULES for diagnostic in run(context)]
-    return sorted(found, key=Diagnostic.sort_key)
+        return RULES.findings(context)

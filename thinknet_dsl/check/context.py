@@ -8,38 +8,23 @@ every rule a short loop and the whole check linear in the size of the knowledge 
 
 from __future__ import annotations
 
-import inspect
 import json
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Literal
 
-from thinknet_dsl.diagnostics import Diagnostic, did_you_mean
+from thinknet_dsl.diagnostics.rules import Rules
 from thinknet_dsl.model import ir, patterns
 from thinknet_dsl.model.calls import Binding, bind_arguments
+from thinknet_dsl.suggest import did_you_mean
 
-Rule = Callable[["Context"], Iterable[Diagnostic]]
-
-#: Every registered rule with the codes it emits, in registration order.
-RULES: list[tuple[tuple[str, ...], Rule]] = []
-#: The documentation of each code: its rule's docstring.
-RULE_DOCS: dict[str, str] = {}
+#: Every check rule with the codes it emits, in registration order (`@rule(CODE)` adds one).
+RULES: Rules[Context] = Rules()
+rule = RULES.rule
 
 SCALARS = frozenset({"text", "int", "float", "bool"})
 _SUGGESTED_INSTANCES = 100  # counted objects offered in "did you mean" per declaration
-
-
-def rule(*codes: str) -> Callable[[Rule], Rule]:
-    """Register a rule emitting `codes`; its docstring becomes their documentation."""
-
-    def register(function: Rule) -> Rule:
-        RULES.append((codes, function))
-        for code in codes:
-            RULE_DOCS[code] = inspect.cleandoc(function.__doc__ or "")
-        return function
-
-    return register
 
 
 # ----------------------------------------------------------------------------- scopes and types

@@ -13,10 +13,11 @@ import click
 
 from thinknet_dsl import render
 from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, _compile, _emit_text, _fail, stdout_or_file, with_cache_options
-from thinknet_dsl.diagnostics import CODES, did_you_mean
+from thinknet_dsl.diagnostics.codes import CODES
 from thinknet_dsl.lint.config import LEVELS, Config, ConfigError, code_problem, find_config, load_config
 from thinknet_dsl.lint.discover import DiscoveryError, discover
 from thinknet_dsl.lint.engine import Report, lint
+from thinknet_dsl.suggest import did_you_mean
 
 FORMATS = ("text", "concise", "json", "sarif", "github")
 
@@ -146,7 +147,7 @@ def _terminal(reference: str) -> str:
 @click.argument("code")
 def rule_command(code: str) -> None:
     """Explain the rule CODE (`TN306`, or its name `unused-subtask`): what it reports, why, and the fix."""
-    from thinknet_dsl.check.reference import explain
+    from thinknet_dsl.lint.reference import explain
 
     names = {meta.name: meta.id for meta in CODES.values()}
     found = code.upper() if code.upper() in CODES else names.get(code.lower())

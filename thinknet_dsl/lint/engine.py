@@ -20,7 +20,7 @@ from thinknet_dsl.lint.config import Config
 from thinknet_dsl.lint.style import style
 from thinknet_dsl.lint.suppress import Suppression, apply_suppressions, read_suppressions
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.resolve import display_path
+from thinknet_dsl.syntax.load import display_path
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from urllib.parse import quote
 
-from thinknet_dsl.check.reference import explain
-from thinknet_dsl.diagnostics import CODES, Diagnostic
+from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.diagnostics.codes import CODES
+from thinknet_dsl.lint.reference import explain
 from thinknet_dsl.render import SourceLines
 
 SCHEMA = "https://json.schemastore.org/sarif-2.1.0.json"

@@ -1,22 +1,21 @@
 """Style rules TN601-TN606 of `tnetc lint`: naming, descriptions the LLM needs, overlong patterns.
 
-Each rule is one function registered with `@style_rule(CODE)`; its docstring documents the code
-(`STYLE_DOCS`), in the sections of the check rules. `tnetc check` does not run them.
+Each rule is one function registered with `@style_rule(CODE)`; its docstring documents the code,
+in the sections of the check rules. `tnetc check` does not run them.
 """
 
 from __future__ import annotations
 
-import inspect
 import re
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Iterator
 
 from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.diagnostics.rules import Rules
 from thinknet_dsl.model import ir, patterns
 
-StyleRule = Callable[[ir.KnowledgeBase], Iterable[Diagnostic]]
-
-STYLE_RULES: list[StyleRule] = []
-STYLE_DOCS: dict[str, str] = {}
+#: Every style rule, in registration order (`@style_rule(CODE)` adds one).
+STYLE: Rules[ir.KnowledgeBase] = Rules()
+style_rule = STYLE.rule
 
 #: The most task words a sequence pattern may allow before TN606 calls it overlong.
 MAX_PATTERN_WORDS = 12
@@ -25,20 +24,9 @@ _TASK_WORD = re.compile(r"[A-Z](?:[A-Za-z0-9]*|[A-Z0-9_]*)")
 _SNAKE = re.compile(r"[a-z][a-z0-9]*(?:_[a-z0-9]+)*")
 
 
-def style_rule(code: str) -> Callable[[StyleRule], StyleRule]:
-    """Register a style rule emitting `code`; its docstring becomes the code's documentation."""
-
-    def register(function: StyleRule) -> StyleRule:
-        STYLE_RULES.append(function)
-        STYLE_DOCS[code] = inspect.cleandoc(function.__doc__ or "")
-        return function
-
-    return register
-
-
 def style(kb: ir.KnowledgeBase) -> list[Diagnostic]:
     """Every style rule's findings for `kb`, sorted."""
-    return sorted((d for run in STYLE_RULES for d in run(kb)), key=Diagnostic.sort_key)
+    return STYLE.findings(kb)
 
 
 def _words(kb: ir.KnowledgeBase) -> list[ir.TaskWord]:

@@ -11,11 +11,14 @@ from __future__ import annotations
 import bisect
 import heapq
 import re
+import textwrap
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from thinknet_dsl.diagnostics import CODES, Diagnostic, Severity, did_you_mean
+from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.diagnostics.codes import CODES, Severity, document
 from thinknet_dsl.model.ir import Span
+from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.syntax.comments import Comment, comments
 from thinknet_dsl.syntax.lines import split_lines
 
@@ -26,7 +29,7 @@ _FORM = re.compile(r"//\s*tnet\s*:\s*ignore\s*\[(?P<codes>[^\]]*)\]")
 _CODE = re.compile(r"[^,\s]+")
 _FORM_HELP = "write `// tnet: ignore[TN306]`, or several codes: `// tnet: ignore[TN306, TN308]`"
 
-DOC = """
+_DOC = """
     ## What it does
     Reports a `// tnet: ignore[...]` comment, or one of its codes, that suppresses no finding:
     nothing with that code is on the lines it covers (any more), the code is unknown, the code
@@ -51,6 +54,8 @@ DOC = """
     task Tidy(p: part "the part") { subtasks Stow "put it away"; sequence Stow(p) }
     ```
 """
+
+document(UNUSED, textwrap.dedent(_DOC))
 
 
 @dataclass(frozen=True)

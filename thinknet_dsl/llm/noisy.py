@@ -28,10 +28,10 @@ from dataclasses import dataclass, replace
 from typing import Any
 from urllib.parse import parse_qsl
 
-from thinknet_dsl.diagnostics import did_you_mean
 from thinknet_dsl.llm.base import LLM, LLMConfigError, Reply, Request, request_key
 from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
 from thinknet_dsl.model import ir
+from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.plan import show_call
 
 SCHEME = "noisy"

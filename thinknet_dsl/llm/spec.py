@@ -7,10 +7,10 @@ import inspect
 from collections.abc import Callable
 from typing import Any
 
-from thinknet_dsl.diagnostics import did_you_mean
 from thinknet_dsl.llm.base import LLM, LLMConfigError
 from thinknet_dsl.llm.openai import OpenAIChat
 from thinknet_dsl.llm.replay import Replay
+from thinknet_dsl.suggest import did_you_mean
 
 #: scheme -> (factory, what follows the colon, the spec's form)
 _BACKENDS: dict[str, tuple[Callable[..., LLM], str, str]] = {

@@ -19,8 +19,8 @@ from thinknet_dsl.fileio import read_bytes
 from thinknet_dsl.lsp.incremental import IncrementalParser
 from thinknet_dsl.lsp.index import ModuleIndex, World, index_module
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.resolve import decode, display_path, load
 from thinknet_dsl.project import project_root, refusal
+from thinknet_dsl.syntax.load import decode, display_path, load
 
 #: Open documents' texts by absolute path.
 Buffers = Mapping[Path, str]

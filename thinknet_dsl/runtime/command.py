@@ -181,6 +181,7 @@ def plan(
     """Expand PROBLEM's task into a task tree with an LLM, node by node, then verify the plan."""
     from thinknet_dsl.backends.errors import BackendError
     from thinknet_dsl.llm import CachedLLM, LLMError
+    from thinknet_dsl.model.lookup import UnknownName
     from thinknet_dsl.runtime import Limits, Run, RunFileError, create_llm, start_run
     from thinknet_dsl.runtime.allocate import allocate
     from thinknet_dsl.runtime.repair import expand_and_repair
@@ -242,7 +243,7 @@ def plan(
         _fail(f"interrupted; the run is saved in `{out}`: continue with `--resume`", EXIT_FINDINGS)
     except ImportError:  # `offline` and the verification need the planners
         _fail(PLANNERS_MISSING)
-    except (BackendError, LLMError, RunFileError) as error:
+    except (BackendError, UnknownName, LLMError, RunFileError) as error:
         save(run, out)
         _fail(f"{error} (the run so far is saved in `{out}`)", EXIT_FINDINGS)
     unallocated = []

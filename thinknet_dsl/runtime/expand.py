@@ -21,14 +21,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from thinknet_dsl.backends.prompt import PromptEmitter
-from thinknet_dsl.backends.schema import ReplySchemas, find_problem
+from thinknet_dsl.backends.schema import ReplySchemas
 from thinknet_dsl.llm.base import LLM, LLMError, Message, Reply, Request, request_key
 from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
 from thinknet_dsl.model import ir
+from thinknet_dsl.model.lookup import default_top, find_problem, start_values
 from thinknet_dsl.runtime.repair import feedback_prompt
 from thinknet_dsl.runtime.tree import Exchange, Failure, Run, RunFileError, TaskNode, child_path, kb_hash
 from thinknet_dsl.runtime.validate import ReplyValidator, Validation
-from thinknet_dsl.verify.decompose import default_top, start_values
 
 
 @dataclass(frozen=True)

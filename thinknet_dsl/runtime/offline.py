@@ -18,11 +18,11 @@ from typing import Any
 
 from thinknet_dsl.backends.planning.solve import PlanningError, solve
 from thinknet_dsl.backends.prompt import PromptEmitter
-from thinknet_dsl.backends.schema import find_problem
 from thinknet_dsl.llm import noisy
 from thinknet_dsl.llm.base import LLM, LLMConfigError, LLMError, Reply, Request, Usage, excerpt
 from thinknet_dsl.llm.spec import make_llm
 from thinknet_dsl.model import ir
+from thinknet_dsl.model.lookup import find_problem
 from thinknet_dsl.model.patterns import compile_patterns
 from thinknet_dsl.runtime.repair import FEEDBACK_START
 from thinknet_dsl.runtime.validate import pattern_bindings

@@ -13,10 +13,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from thinknet_dsl.diagnostics import did_you_mean
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.calls import bind_arguments
 from thinknet_dsl.model.patterns import Automaton, compile_patterns
+from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.findings import Where
 from thinknet_dsl.verify.objects import Objects, bind_call
 from thinknet_dsl.verify.plan import quote

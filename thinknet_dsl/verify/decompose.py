@@ -27,9 +27,10 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from functools import cached_property
 
-from thinknet_dsl.diagnostics import did_you_mean
 from thinknet_dsl.model import ir, patterns
-from thinknet_dsl.model.calls import bind_arguments, plain_value
+from thinknet_dsl.model.calls import bind_arguments
+from thinknet_dsl.model.lookup import default_top, start_values
+from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.findings import Finding, Where
 from thinknet_dsl.verify.objects import Bound, Objects, bind_call, is_object_type
 from thinknet_dsl.verify.plan import JSON, Node, Step, quote, show_value
@@ -291,14 +292,6 @@ class _TreeChecker:
                 message = f"`{name}` is {value}, but the `task` line of problem `{problem.name}` gives {wanted}"
                 assert problem.start is not None
                 self.findings.append(node_where(path).finding("TN709", message, problem.start.span, f"use {wanted}"))
-
-
-def start_values(kb: ir.KnowledgeBase, problem: ir.Problem, task: str) -> dict[str, JSON]:
-    """The arguments the problem's `task` line gives `task` (none if the line calls another word)."""
-    start, word = problem.start, kb.word(task)
-    if start is None or word is None or start.name != task:
-        return {}
-    return {name: plain_value(value) for name, value in bind_arguments(task, word.params, start.args).values.items()}
 
 
 def _align(table: Table, names: Sequence[str], allowed: Callable[[int, int], bool]) -> bool:
@@ -622,13 +615,6 @@ class _Builder:
             )
             built[id(draft)] = Node(draft.name, parameters, children)
         return built[id(top)]
-
-
-def default_top(kb: ir.KnowledgeBase, problem: ir.Problem) -> str | None:
-    """The task a problem's plan decomposes: its `task` line's, else the first manager task."""
-    if problem.start is not None:
-        return problem.start.name
-    return next((name for name in kb.manager_tasks if name in kb.tasks), None)
 
 
 def _start_env(grammar: Grammar, objects: Objects, given: Mapping[str, JSON], top: str) -> Env:

@@ -17,8 +17,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from thinknet_dsl.check.context import literal_fits
-from thinknet_dsl.diagnostics import did_you_mean
 from thinknet_dsl.model import ir
+from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.findings import Finding, Where
 from thinknet_dsl.verify.plan import JSON, show_value
 

@@ -13,15 +13,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from thinknet_dsl.model import ir
+from thinknet_dsl.model.lookup import default_top
 from thinknet_dsl.verify.crosscheck import CrossCheck, cross_check
-from thinknet_dsl.verify.decompose import (
-    MAX_WORK,
-    Grammar,
-    Parse,
-    check_tree,
-    default_top,
-    parse_sequence,
-)
+from thinknet_dsl.verify.decompose import MAX_WORK, Grammar, Parse, check_tree, parse_sequence
 from thinknet_dsl.verify.execute import Execution, execute, step_where
 from thinknet_dsl.verify.findings import Finding, Where
 from thinknet_dsl.verify.objects import Objects

@@ -24,10 +24,10 @@ from typing import TYPE_CHECKING, Any
 from thinknet_dsl.backends.errors import BackendError
 from thinknet_dsl.backends.planning.hierarchy import Hierarchy, compile_hierarchy, object_params, plannable
 from thinknet_dsl.backends.planning.names import Names, Origin
-from thinknet_dsl.backends.schema import find_problem
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.calls import bind_arguments
+from thinknet_dsl.model.lookup import find_problem
 
 if TYPE_CHECKING:
     from unified_planning.model import Problem

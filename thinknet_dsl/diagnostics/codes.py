@@ -1,18 +1,17 @@
-"""One `Diagnostic` type for every finding: syntax, names, structure, problems, examples.
+"""The one home of diagnostic codes: the table (`CODES`) and every code's reference text (`DOCS`).
 
-Every diagnostic has a stable code from `CODES`, a severity, a span and a message a
-person can act on; `help` says how to fix it. Codes are never reused.
+A code has a stable id, a short name, a default severity and a one-line summary; codes are never
+reused. `DOCS` holds each code's longer reference, in the sections of docs/diagnostics.md: the
+texts of `texts` (input, syntax, verification, runtime), and those rules register with their
+docstrings (`rules.Rules`). `thinknet_dsl.lint.reference` renders them.
 """
 
 from __future__ import annotations
 
-import difflib
-from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import StrEnum
 
 from thinknet_dsl import limits
-from thinknet_dsl.model.ir import Span
 
 
 class Severity(StrEnum):
@@ -122,39 +121,12 @@ CODES: dict[str, Code] = _codes(
 )
 
 
-@dataclass(frozen=True)
-class Diagnostic:
-    code: str
-    message: str
-    span: Span | None = None
-    severity: Severity | None = None
-    help: str | None = None
-
-    @property
-    def level(self) -> Severity:
-        return self.severity or CODES[self.code].severity
-
-    @property
-    def is_error(self) -> bool:
-        return self.level is Severity.ERROR
-
-    def sort_key(self) -> tuple:
-        span = self.span
-        return (span.file, span.line, span.column, self.code) if span else ("", 0, 0, self.code)
+#: Each code's reference text (its sections, without the summary), wherever it is written.
+DOCS: dict[str, str] = {}
 
 
-def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:
-    """A help line naming the closest candidate to a misspelt `name`, if any is close.
-
-    Case is ignored: `pickpart` finds `PickPart` first, then `PikcPart` finds it by spelling.
-    """
-    by_lower: dict[str, str] = {}
-    for candidate in candidates:
-        by_lower.setdefault(candidate.lower(), candidate)
-    key = name.lower()
-    close = [key] if key in by_lower else difflib.get_close_matches(key, list(by_lower), n=1, cutoff=0.6)
-    return f"did you mean `{by_lower[close[0]]}`?" if close else None
-
-
-def has_errors(diagnostics: Iterable[Diagnostic]) -> bool:
-    return any(d.is_error for d in diagnostics)
+def document(code: str, text: str) -> None:
+    """Record `text` as the reference of `code`, a code of the table."""
+    if code not in CODES:
+        raise KeyError(f"{code} is not in the table of codes")
+    DOCS[code] = text.strip()
