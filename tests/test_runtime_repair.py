@@ -17,7 +17,8 @@ from thinknet_dsl.llm import Message, Request
 from thinknet_dsl.runtime import Offline, Run, TaskNode
 from thinknet_dsl.runtime.command import status_line
 from thinknet_dsl.runtime.expand import Status
-from thinknet_dsl.runtime.repair import FEEDBACK, responsible
+from thinknet_dsl.runtime.feedback import FEEDBACK
+from thinknet_dsl.runtime.repair import responsible
 from thinknet_dsl.verify.findings import Finding
 
 ROOT = Path(__file__).parent.parent

@@ -8,14 +8,13 @@ from thinknet_dsl.check.context import (
     SCALARS,
     AtomSite,
     Context,
-    literal_fits,
-    literal_kind,
     rule,
     show_literal,
     span_of,
 )
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
+from thinknet_dsl.model.types import literal_fits, literal_kind
 
 
 @rule("TN201")

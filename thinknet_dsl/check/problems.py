@@ -5,10 +5,11 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from thinknet_dsl import limits
-from thinknet_dsl.check.context import Context, Scope, literal_fits, literal_kind, object_scope, rule, span_of
+from thinknet_dsl.check.context import Context, Scope, object_scope, rule, span_of
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.calls import bind_arguments
+from thinknet_dsl.model.types import literal_fits, literal_kind
 
 
 def _object_help(ctx: Context, name: str, scope: Scope) -> str | None:

@@ -33,8 +33,8 @@ async def _trials(kb, spec: str, problems: list[str], samples: int, base_url: st
     """The trials of one knowledge base with one spec: one backend per problem, shared by its samples;
     `options` go to `evaluate`."""
     from thinknet_dsl.evaluation.run import evaluate
-    from thinknet_dsl.llm.noisy import Noisy
     from thinknet_dsl.runtime import create_llm
+    from thinknet_dsl.runtime.noisy import Noisy
 
     made = {}
 

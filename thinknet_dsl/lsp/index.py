@@ -12,8 +12,8 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Literal
 
-from thinknet_dsl.check.context import walk
 from thinknet_dsl.model import ir
+from thinknet_dsl.model.patterns import walk
 
 Kind = Literal["word", "type", "predicate", "param", "object", "problem", "planner", "robot", "example", "test"]
 

@@ -12,7 +12,7 @@ size and the number of follow pairs are limited (`PatternTooLarge`).
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple, TypeVar
@@ -36,6 +36,20 @@ class PatternTooLarge(ValueError):
 
 
 # ----------------------------------------------------------------------------- walking
+
+
+def walk(pattern: ir.Pattern) -> Iterator[ir.Pattern]:
+    """Every node of a pattern in source order, without recursion."""
+    stack = [pattern]
+    while stack:
+        node = stack.pop()
+        yield node
+        if isinstance(node, ir.Concat):
+            stack.extend(reversed(node.items))
+        elif isinstance(node, ir.Choice):
+            stack.extend(reversed(node.options))
+        elif isinstance(node, ir.Repeat):
+            stack.append(node.body)
 
 
 def _children(node: ir.Pattern) -> Sequence[ir.Pattern]:

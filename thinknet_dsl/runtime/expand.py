@@ -26,7 +26,7 @@ from thinknet_dsl.llm.base import LLM, LLMError, Message, Reply, Request, reques
 from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.lookup import default_top, find_problem, start_values
-from thinknet_dsl.runtime.repair import feedback_prompt
+from thinknet_dsl.runtime.feedback import feedback_prompt
 from thinknet_dsl.runtime.tree import Exchange, Failure, Run, RunFileError, TaskNode, child_path, kb_hash
 from thinknet_dsl.runtime.validate import ReplyValidator, Validation
 

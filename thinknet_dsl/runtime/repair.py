@@ -16,7 +16,7 @@ ancestor both charged, only the ancestor is reopened (with both sets of findings
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from thinknet_dsl.model import ir
@@ -27,20 +27,6 @@ if TYPE_CHECKING:
     from thinknet_dsl.llm.base import LLM
     from thinknet_dsl.verify.findings import Finding
     from thinknet_dsl.verify.report import Report
-
-FEEDBACK = (
-    "A symbolic check of the whole plan found these problems in the part of the plan that this task "
-    "expands to:\n{findings}\nPlan this task again so that they cannot occur."
-)
-
-
-FEEDBACK_START = "\n\n" + FEEDBACK.split("{", 1)[0].split(":", 1)[0]
-"""How the feedback a reopened node's prompt ends with begins."""
-
-
-def feedback_prompt(findings: Iterable[str]) -> str:
-    """The text added to a reopened node's prompt."""
-    return FEEDBACK.format(findings="\n".join(f"- {f}" for f in findings))
 
 
 def _parent(path: str) -> str | None:

@@ -11,9 +11,9 @@ from conftest import knowledge_base
 
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.llm import LLMConfigError, Reply, Request, make_llm, parse_reply
-from thinknet_dsl.llm.noisy import FAULTS, Noisy, Settings, parse_spec
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime import Run, create_llm, expand, start_run
+from thinknet_dsl.runtime.noisy import FAULTS, Noisy, Settings, parse_spec
 from thinknet_dsl.verify.objects import Objects
 
 ROOT = Path(__file__).parent.parent

@@ -1,0 +1,169 @@
+"""The import contract: imports point one way, between the parts of `thinknet_dsl` and between its
+modules. Every import statement counts, lazy ones inside functions and `TYPE_CHECKING` ones too.
+
+A *part* is a subpackage (`syntax`, `check`, ...) or a module at the package's top (`cli`,
+`compiler`, ...). The package's own `__init__` is the library's front door: it may import
+anything, and no module of the package imports names from it.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).parent.parent / "thinknet_dsl"
+ROOT = "thinknet_dsl"
+
+
+def _modules() -> dict[str, Path]:
+    found = {}
+    for file in PACKAGE.rglob("*.py"):
+        parts = (ROOT, *file.relative_to(PACKAGE).with_suffix("").parts)
+        found[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = file
+    return found
+
+
+MODULES = _modules()
+
+
+def _imported(module: str, file: Path) -> set[str]:
+    """The modules of the package that `module` imports (`from a import b` counts `a.b` when `b` is
+    a module, else `a`)."""
+    is_package = file.name == "__init__.py"
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(file.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = module.split(".")[: len(module.split(".")) - node.level + is_package]
+                base = ".".join([*anchor, *([base] if base else [])])
+            for alias in node.names:
+                found.add(f"{base}.{alias.name}" if f"{base}.{alias.name}" in MODULES else base)
+    return {_owner(name) for name in found if name.split(".")[0] == ROOT} - {module}
+
+
+def _owner(name: str) -> str:
+    """The module of the package that `name` (a module or a name in one) belongs to."""
+    while name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name
+
+
+IMPORTS = {module: _imported(module, file) for module, file in MODULES.items()}
+
+
+def _part(module: str) -> str:
+    return module.split(".")[1] if "." in module else module
+
+
+def _cycles(nodes: Iterable[str], successors: Callable[[str], Iterable[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one node (Tarjan's algorithm, without recursion)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+    for start in nodes:
+        if start in index:
+            continue
+        work = [(start, iter(sorted(successors(start))))]
+        index[start] = low[start] = len(index)
+        stack.append(start)
+        on_stack.add(start)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is None:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
+                if low[node] == index[node]:
+                    component = []
+                    while True:
+                        member = stack.pop()
+                        on_stack.discard(member)
+                        component.append(member)
+                        if member == node:
+                            break
+                    if len(component) > 1:
+                        found.append(sorted(component))
+            elif child not in index:
+                index[child] = low[child] = len(index)
+                stack.append(child)
+                on_stack.add(child)
+                work.append((child, iter(sorted(successors(child)))))
+            elif child in on_stack:
+                low[node] = min(low[node], index[child])
+    return found
+
+
+def _explained(cycles: list[list[str]], edges: Callable[[str, str], list[str]]) -> str:
+    lines = []
+    for cycle in cycles:
+        lines.append(" <-> ".join(cycle))
+        lines += [f"    {edge}" for a in cycle for b in cycle if a != b for edge in edges(a, b)]
+    return "\n".join(lines)
+
+
+def test_the_contract_sees_lazy_relative_and_type_checking_imports(tmp_path: Path) -> None:
+    source = tmp_path / "probe.py"
+    source.write_text(
+        "from typing import TYPE_CHECKING\n"
+        "from . import fileio\n"
+        "from .model.ir import Span\n"
+        "if TYPE_CHECKING:\n"
+        "    from thinknet_dsl.check.context import Context\n"
+        "def later():\n"
+        "    import thinknet_dsl.render\n"
+        "    from thinknet_dsl import limits\n",
+        encoding="utf-8",
+    )
+    found = _imported("thinknet_dsl.probe", source)
+    assert found == {
+        "thinknet_dsl.fileio",
+        "thinknet_dsl.model.ir",
+        "thinknet_dsl.check.context",
+        "thinknet_dsl.render",
+        "thinknet_dsl.limits",
+    }
+    assert _cycles("abc", {"a": "b", "b": "c", "c": "a"}.__getitem__) == [["a", "b", "c"]]
+    assert _cycles("abc", {"a": "b", "b": "c", "c": ""}.__getitem__) == []
+
+
+def test_no_cycle_between_parts() -> None:
+    parts = {_part(m) for m in MODULES if m != ROOT}
+    uses = {part: set() for part in parts}
+    for module, imported in IMPORTS.items():
+        if module != ROOT:
+            uses[_part(module)].update(_part(i) for i in imported if i != ROOT and _part(i) != _part(module))
+
+    def edges(a: str, b: str) -> list[str]:
+        return [
+            f"{m} -> {i}"
+            for m, imported in IMPORTS.items()
+            if m != ROOT and _part(m) == a
+            for i in sorted(imported)
+            if i != ROOT and _part(i) == b
+        ]
+
+    cycles = _cycles(sorted(parts), uses.__getitem__)
+    assert not cycles, "parts of thinknet_dsl import each other:\n" + _explained(cycles, edges)
+
+
+def test_no_cycle_between_modules() -> None:
+    cycles = _cycles(sorted(MODULES), IMPORTS.__getitem__)
+
+    def edges(a: str, b: str) -> list[str]:
+        return [f"{a} -> {b}"] if b in IMPORTS[a] else []
+
+    assert not cycles, "modules of thinknet_dsl import each other:\n" + _explained(cycles, edges)
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if m != ROOT))
+def test_no_module_imports_the_front_door(module: str) -> None:
+    assert ROOT not in IMPORTS[module], f"{module} imports names from thinknet_dsl/__init__.py"
