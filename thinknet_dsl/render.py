@@ -14,7 +14,7 @@ from collections.abc import Callable, Collection, Sequence
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import CODES
 from thinknet_dsl.fileio import read_text
-from thinknet_dsl.syntax.lines import split_lines
+from thinknet_dsl.lines import split_lines
 
 #: Returns the lines of a source file, or None when it cannot be read.
 SourceLines = Callable[[str], list[str] | None]

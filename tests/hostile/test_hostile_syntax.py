@@ -28,7 +28,7 @@ from thinknet_dsl.model import ir
 from thinknet_dsl.render import text as render_text
 from thinknet_dsl.syntax.comments import comments
 from thinknet_dsl.syntax.format import FormatError, format_source
-from thinknet_dsl.syntax.lines import lines_with_ends, split_lines
+from thinknet_dsl.lines import lines_with_ends, split_lines
 from thinknet_dsl.syntax.parse import parse_text
 
 MEMORY = 1 << 30

@@ -29,6 +29,7 @@ from jinja2.sandbox import SandboxedEnvironment
 from thinknet_dsl.backends.errors import BackendError
 from thinknet_dsl.backends.sandbox import BoundedEnvironment, TemplateLimit
 from thinknet_dsl.backends.schema import subtask_description, subtask_params
+from thinknet_dsl.backends.targets import Emitted, Job, target
 from thinknet_dsl.fileio import read_text
 from thinknet_dsl.model import calls, ir, patterns
 from thinknet_dsl.model.lookup import UnknownName, find_problem, find_task
@@ -485,6 +486,11 @@ def render_prompt(
 ) -> str:
     """The full prompt for `task`, from the package's templates or the user's `templates` directory."""
     return PromptEmitter(kb, problem, templates).prompt(task, values)
+
+
+@target("prompt", "the Think_Net prompt of every task word: its input JSON, the rendered text, an index")
+def prompt_target(job: Job) -> Emitted:
+    return Emitted(emit_prompts(job.kb, job.out, problem=job.problem, templates=job.templates))
 
 
 def emit_prompts(

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from thinknet_dsl.backends.targets import Emitted, Job, target
 from thinknet_dsl.model import ir, patterns
 from thinknet_dsl.model.lookup import find_problem, find_task
 from thinknet_dsl.output import make_folder, write_file
@@ -122,6 +123,11 @@ class ReplySchemas:
 def reply_schema(kb: ir.KnowledgeBase, task: str, problem: str | None = None) -> dict:
     """The JSON Schema of a reply expanding `task` (object parameters limited to `problem`'s objects)."""
     return ReplySchemas(kb, problem).schema(task)
+
+
+@target("schema", "the JSON Schema of each task's reply, for structured output")
+def schema_target(job: Job) -> Emitted:
+    return Emitted(emit_schemas(job.kb, job.out, job.problem))
 
 
 def emit_schemas(kb: ir.KnowledgeBase, out: Path, problem: str | None = None) -> list[Path]:

@@ -36,9 +36,11 @@ from typing import Any
 
 from thinknet_dsl import jsonfile
 from thinknet_dsl.backends.errors import BackendError
+from thinknet_dsl.backends.targets import Emitted, Job, target
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import Severity
 from thinknet_dsl.model import ir
+from thinknet_dsl.output import write_file
 from thinknet_dsl.syntax.load import display_path, identifier
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -91,6 +93,13 @@ def _unusable(error: jsonfile.JSONFileError, shown: str) -> Diagnostic:
         return Diagnostic("TN001", "this file is not valid UTF-8 text", span, help="save the file with UTF-8 encoding")
     help = "fix the JSON syntax (the paper's own example inputs often need this)"
     return Diagnostic("TN007", f"this is not valid JSON: {error.detail}", span, help=help)
+
+
+@target("thinknet-kb", "the knowledge base in the Think_Net paper's JSON format")
+def thinknet_kb_target(job: Job) -> Emitted:
+    path = job.out / f"{job.kb.domain.name}.json"
+    write_file(path, json.dumps(export_kb(job.kb), indent=2, ensure_ascii=False) + "\n")
+    return Emitted([path])
 
 
 def export_kb(kb: ir.KnowledgeBase) -> dict[str, Any]:

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import click
 
-from thinknet_dsl.cli import PLANNERS_MISSING, _fail, _usable, check_outputs, with_cache_options, write_output
+from thinknet_dsl.compiler.command import usable
 from thinknet_dsl.runtime.command import max_calls_option, max_depth_option, repair_plan_option, save
+from thinknet_dsl.shell import PLANNERS_MISSING, check_outputs, fail, with_cache_options, write_output
 
 
 def _slug(text: str) -> str:
@@ -26,7 +27,7 @@ def _folder(report: Path, file: Path, spec: str) -> Path:
     try:
         return make_folder(make_folder(folder) / _slug(spec))
     except OSError as error:
-        _fail(cannot_write(error.filename or folder, error))
+        fail(cannot_write(error.filename or folder, error))
 
 
 async def _trials(kb, spec: str, problems: list[str], samples: int, base_url: str | None, **options):
@@ -127,19 +128,19 @@ def evaluate_command(
     options = {"concurrency": concurrency, "limits": limits, "repair_rounds": repair_plan, "simulate": simulator}
     evaluations = []
     for file in files:
-        kb = _usable(file, cache_dir, no_cache, "Nothing was evaluated.").kb
+        kb = usable(file, cache_dir, no_cache, "Nothing was evaluated.").kb
         chosen = list(problems) or [name for name, p in kb.problems.items() if p.goal]
         unknown = [name for name in chosen if name not in kb.problems]
         if unknown:
-            _fail(f"{file}: no problem {', '.join(f'`{n}`' for n in unknown)} (it has: {', '.join(kb.problems)})")
+            fail(f"{file}: no problem {', '.join(f'`{n}`' for n in unknown)} (it has: {', '.join(kb.problems)})")
         for spec in specs:
             pictures = _folder(report, file, spec) if report is not None and simulator is not None else None
             try:
                 trials = asyncio.run(_trials(kb, spec, chosen, samples, base_url, pictures=pictures, **options))
             except LLMError as error:
-                _fail(f"--llm {spec}: {error}")
+                fail(f"--llm {spec}: {error}")
             except ImportError:
-                _fail(PLANNERS_MISSING)
+                fail(PLANNERS_MISSING)
             evaluations.append(Evaluation(str(file), spec, trials))
     table = markdown(evaluations)
     click.echo(table, nl=False)
@@ -149,9 +150,9 @@ def evaluate_command(
         try:
             write_output(plot, draw(evaluations, plot.suffix.lstrip(".").lower() or "png"))
         except ImportError:
-            _fail("--plot needs matplotlib: pip install 'thinknet-dsl[eval]'")
+            fail("--plot needs matplotlib: pip install 'thinknet-dsl[eval]'")
         except ValueError as error:  # a format matplotlib cannot write
-            _fail(f"--plot `{plot}`: {error}")
+            fail(f"--plot `{plot}`: {error}")
     if report is not None:
         write_output(report / "report.md", "# Evaluation\n\n" + table)
         for evaluation in evaluations:

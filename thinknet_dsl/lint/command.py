@@ -12,11 +12,12 @@ from pathlib import Path
 import click
 
 from thinknet_dsl import render
-from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, _compile, _emit_text, _fail, stdout_or_file, with_cache_options
+from thinknet_dsl.compiler.command import compiled
 from thinknet_dsl.diagnostics.codes import CODES
 from thinknet_dsl.lint.config import LEVELS, Config, ConfigError, code_problem, find_config, load_config
 from thinknet_dsl.lint.discover import DiscoveryError, discover
 from thinknet_dsl.lint.engine import Report, lint
+from thinknet_dsl.shell import EXIT_FINDINGS, EXIT_OK, emit_text, fail, stdout_or_file, with_cache_options
 from thinknet_dsl.suggest import did_you_mean
 
 FORMATS = ("text", "concise", "json", "sarif", "github")
@@ -52,7 +53,7 @@ def _codes(option: str, values: tuple[str, ...], *, ignoring: bool) -> tuple[str
     codes = tuple(code.strip() for value in values for code in value.split(",") if code.strip())
     for code in codes:
         if (problem := code_problem(code, ignoring=ignoring)) is not None:
-            _fail(f"{option} `{code}` {problem}")
+            fail(f"{option} `{code}` {problem}")
     return codes
 
 
@@ -127,11 +128,11 @@ def lint_command(
             _codes("--ignore", ignore, ignoring=True),
         )
     except (DiscoveryError, ConfigError) as error:
-        _fail(str(error))
-    report = lint(files, config, lambda path: _compile(path, cache_dir, no_cache))
+        fail(str(error))
+    report = lint(files, config, lambda path: compiled(path, cache_dir, no_cache))
     if report.unreadable:
-        _fail("; ".join(report.unreadable))
-    _emit_text(_rendered(report, fmt), out)
+        fail("; ".join(report.unreadable))
+    emit_text(_rendered(report, fmt), out)
     if fmt in ("text", "concise", "github"):
         summary = render.summary(report.findings, report.files)
         click.echo(f"{summary[:-1]}; {report.suppressed} suppressed." if report.suppressed else summary, err=True)
@@ -153,5 +154,5 @@ def rule_command(code: str) -> None:
     found = code.upper() if code.upper() in CODES else names.get(code.lower())
     if found is None:
         hint = did_you_mean(code, [*CODES, *names])
-        _fail(f"unknown rule `{code}`" + (f"; {hint}" if hint else "; the codes are listed in docs/diagnostics.md"))
+        fail(f"unknown rule `{code}`" + (f"; {hint}" if hint else "; the codes are listed in docs/diagnostics.md"))
     click.echo(_terminal(explain(found)), nl=False)

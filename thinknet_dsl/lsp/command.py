@@ -18,11 +18,11 @@ def lsp(stdio: bool, log_level: str) -> None:
     """Run the language server for editors: diagnostics, hover, definitions, completion, formatting."""
     import logging
 
-    from thinknet_dsl.cli import _fail
+    from thinknet_dsl.shell import fail
 
     try:
         from thinknet_dsl.lsp.server import create_server
     except ImportError as error:
-        _fail(f"the language server needs pygls ({error.name} is missing): pip install 'thinknet-dsl[lsp]'")
+        fail(f"the language server needs pygls ({error.name} is missing): pip install 'thinknet-dsl[lsp]'")
     logging.basicConfig(level=log_level.upper(), format="tnetc lsp %(levelname)s %(name)s: %(message)s")
     create_server().start_io()

@@ -32,6 +32,7 @@ from pygls.workspace import TextDocument
 
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import Severity
+from thinknet_dsl.lines import line_indexes, normalize, split_lines
 from thinknet_dsl.lsp.complete import DECLARATION_START, Candidate, complete
 from thinknet_dsl.lsp.describe import describe, signature
 from thinknet_dsl.lsp.framing import Input, TnetProtocol, serve
@@ -39,7 +40,6 @@ from thinknet_dsl.lsp.index import Occurrence, Symbol, World, name_span
 from thinknet_dsl.lsp.workspace import Parses, absolute, check_buffer, workspace_files
 from thinknet_dsl.model import ir
 from thinknet_dsl.syntax.format import FormatError, format_source
-from thinknet_dsl.syntax.lines import line_indexes, normalize, split_lines
 from thinknet_dsl.syntax.load import display_path
 
 logger = logging.getLogger(__name__)

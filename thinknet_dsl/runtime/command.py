@@ -15,18 +15,18 @@ from typing import TYPE_CHECKING
 
 import click
 
-from thinknet_dsl.cli import (
+from thinknet_dsl.compiler.command import usable
+from thinknet_dsl.runtime.tree import MAX_TREE_DEPTH
+from thinknet_dsl.shell import (
     EXIT_FINDINGS,
     EXIT_OK,
     PLANNERS_MISSING,
-    _cache_dir,
-    _echo_diagnostics,
-    _fail,
-    _usable,
+    cache_folder,
     check_outputs,
+    echo_diagnostics,
+    fail,
     with_cache_options,
 )
-from thinknet_dsl.runtime.tree import MAX_TREE_DEPTH
 
 if TYPE_CHECKING:
     from thinknet_dsl.runtime.expand import Status
@@ -69,7 +69,7 @@ def save(run: Run, out: Path) -> None:
     try:
         run.save(out)
     except RunFileError as error:
-        _fail(str(error))
+        fail(str(error))
 
 
 class _Display:
@@ -189,7 +189,7 @@ def plan(
     from thinknet_dsl.verify.report import summary
 
     check_outputs([out])
-    kb = _usable(file, cache_dir, no_cache, "Nothing was planned.", problem=problem).kb
+    kb = usable(file, cache_dir, no_cache, "Nothing was planned.", problem=problem).kb
     try:
         run = Run.load(out) if resume else start_run(kb, problem, spec)
         if resume:
@@ -198,10 +198,10 @@ def plan(
         llm = create_llm(spec, kb=kb, problem=problem, templates=templates, **options)
         planners = planner_llms(kb, spec, **options)
     except (RunFileError, LLMError) as error:
-        _fail(str(error))
+        fail(str(error))
     except ImportError:  # `offline` plans with the planners
-        _fail(PLANNERS_MISSING)
-    folder = _cache_dir(cache_dir, no_cache)
+        fail(PLANNERS_MISSING)
+    folder = cache_folder(cache_dir, no_cache)
     if llm_cache and folder is not None and spec.strip().lower().startswith("openai:"):
         llm = CachedLLM(llm, folder / "llm")
         planners = {word: CachedLLM(routed, folder / "llm") for word, routed in planners.items()}
@@ -240,12 +240,12 @@ def plan(
         report = asyncio.run(session())
     except KeyboardInterrupt:
         save(run, out)
-        _fail(f"interrupted; the run is saved in `{out}`: continue with `--resume`", EXIT_FINDINGS)
+        fail(f"interrupted; the run is saved in `{out}`: continue with `--resume`", EXIT_FINDINGS)
     except ImportError:  # `offline` and the verification need the planners
-        _fail(PLANNERS_MISSING)
+        fail(PLANNERS_MISSING)
     except (BackendError, UnknownName, LLMError, RunFileError) as error:
         save(run, out)
-        _fail(f"{error} (the run so far is saved in `{out}`)", EXIT_FINDINGS)
+        fail(f"{error} (the run so far is saved in `{out}`)", EXIT_FINDINGS)
     unallocated = []
     if run.complete:
         assignments, unallocated = allocate(kb, run.leaves())
@@ -261,6 +261,6 @@ def plan(
     if report is None:
         click.echo(f"The plan is incomplete; the run is saved in `{out}` (continue with `--resume`).", err=True)
         sys.exit(EXIT_FINDINGS)
-    _echo_diagnostics([f.diagnostic for f in report.findings] + unallocated, err=True, files=kb.files)
+    echo_diagnostics([f.diagnostic for f in report.findings] + unallocated, err=True, files=kb.files)
     click.echo(summary(report), nl=False, err=True)
     sys.exit(EXIT_OK if report.valid and not unallocated else EXIT_FINDINGS)

@@ -14,14 +14,14 @@ from pathlib import Path
 
 import click
 
-from thinknet_dsl.cli import (
+from thinknet_dsl.compiler.command import usable
+from thinknet_dsl.shell import (
     EXIT_FINDINGS,
     EXIT_OK,
     EXIT_USAGE,
-    _echo_diagnostics,
-    _fail,
-    _usable,
     check_outputs,
+    echo_diagnostics,
+    fail,
     with_cache_options,
 )
 
@@ -104,15 +104,15 @@ def simulate(
 ) -> None:
     """Run PLAN (a plan or run file) for a problem of FILE in a physics simulation; check the goals physically."""
     if gif is not None and frames is not None:
-        _fail("give --render or --frames, not both")
+        fail("give --render or --frames, not both")
     check_outputs([gif, picture, json_out], [frames])
-    kb = _usable(file, cache_dir, no_cache, "Nothing was simulated.", problem=problem, code=EXIT_USAGE).kb
+    kb = usable(file, cache_dir, no_cache, "Nothing was simulated.", problem=problem, code=EXIT_USAGE).kb
     from thinknet_dsl.output import cannot_write, write_file
     from thinknet_dsl.verify.plan import read_plan
 
     read, diagnostics = read_plan(plan)
     if read is None:
-        _echo_diagnostics(diagnostics)
+        echo_diagnostics(diagnostics)
         sys.exit(EXIT_USAGE)
     try:
         from thinknet_dsl.sim.execute import Runner
@@ -120,13 +120,13 @@ def simulate(
         from thinknet_dsl.sim.render import Camera, Recorder, RenderError, write_final_picture, write_gif, write_pngs
         from thinknet_dsl.sim.scene import SceneError
     except ImportError as error:
-        _fail(f"the simulator is not installed ({error.name}): pip install 'thinknet-dsl[sim]'")
+        fail(f"the simulator is not installed ({error.name}): pip install 'thinknet-dsl[sim]'")
     started = time.perf_counter()
     try:
         runner = Runner(kb, kb.problems[problem])
         recorder = Recorder(Camera(runner.world, camera), fps) if gif or frames else None
     except (SceneError, RenderError) as error:
-        _fail(str(error))
+        fail(str(error))
     report = run_plan(kb, kb.problems[problem], read.flat(kb.tasks), runner)
     wall = time.perf_counter() - started
     click.echo(report_text(report, str(plan), wall), nl=False)
@@ -140,7 +140,7 @@ def simulate(
         if json_out is not None:
             write_file(json_out, json.dumps(report.as_json(), indent=2, ensure_ascii=False) + "\n")
     except RenderError as error:
-        _fail(str(error))
+        fail(str(error))
     except OSError as error:
-        _fail(cannot_write(error.filename, error))
+        fail(cannot_write(error.filename, error))
     sys.exit(EXIT_OK if report.ok else EXIT_FINDINGS)

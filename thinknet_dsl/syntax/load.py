@@ -17,9 +17,9 @@ from pathlib import Path
 
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.fileio import FileRefused, read_bytes
+from thinknet_dsl.lines import split_lines
 from thinknet_dsl.model import ir
 from thinknet_dsl.project import printable, project_root, refusal
-from thinknet_dsl.syntax.lines import split_lines
 from thinknet_dsl.syntax.parse import ParseResult, parse_text
 
 #: Reads a file's bytes; tests and the language server pass their own (unsaved buffers).

@@ -24,9 +24,9 @@ from lark.parsers.lalr_parser_state import ParserState
 
 from thinknet_dsl import collector, limits
 from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.lines import normalize
 from thinknet_dsl.model import ir
 from thinknet_dsl.project import printable, template_name_problem
-from thinknet_dsl.syntax.lines import normalize
 
 _DECLARATION_LINE = re.compile(
     r"^(?:domain|import|type|predicate|action|task|manager|planner|robot|problem|example|test)\b", re.MULTILINE

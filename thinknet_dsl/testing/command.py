@@ -12,18 +12,18 @@ from pathlib import Path
 
 import click
 
-from thinknet_dsl.cli import (
+from thinknet_dsl.compiler.command import usable
+from thinknet_dsl.model import ir
+from thinknet_dsl.shell import (
     EXIT_FINDINGS,
     EXIT_OK,
     EXIT_USAGE,
     PLANNERS_MISSING,
-    _fail,
-    _usable,
     check_outputs,
+    fail,
     with_cache_options,
     write_output,
 )
-from thinknet_dsl.model import ir
 from thinknet_dsl.testing.run import LABELS, Options, TestResult, run_test, selected, verdicts
 
 EXIT_REVIEW, EXIT_NO_TESTS = 3, 4
@@ -98,7 +98,7 @@ def test(
 
     check_outputs([junit])
     began = time.perf_counter()
-    kbs = [(str(file), _usable(file, cache_dir, no_cache, "No test was run.", code=EXIT_USAGE).kb) for file in files]
+    kbs = [(str(file), usable(file, cache_dir, no_cache, "No test was run.", code=EXIT_USAGE).kb) for file in files]
     chosen = [(file, kb, selected(kb.tests, patterns)) for file, kb in kbs]
     options = Options(hierarchical=hierarchical, timeout=timeout, planner=planner)
     suites: list[tuple[str, ir.KnowledgeBase, list[TestResult]]] = []
@@ -110,9 +110,9 @@ def test(
             try:
                 result = run_test(kb, kb.tests[name], options)
             except ImportError:
-                _fail(PLANNERS_MISSING)
+                fail(PLANNERS_MISSING)
             except PlannerChoiceError as error:
-                _fail(str(error))
+                fail(str(error))
             results.append(result)
             click.echo(show_result(kb, result, verbose), nl=False)
         suites.append((file, kb, results))

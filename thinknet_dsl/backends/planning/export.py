@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from thinknet_dsl.backends.planning.build import Planning, planning_problems
+from thinknet_dsl.backends.targets import Emitted, Job, target
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
 from thinknet_dsl.output import make_folder, write_file
@@ -41,6 +42,16 @@ def domain_names(writer: Any, planning: Planning) -> dict[str, dict]:
 
 _PROBLEM_HEADER = re.compile(r"\(define \(problem [^)\s]+\)")
 _DOMAIN_HEADER = re.compile(r"\(define \(domain ([^)\s]+)\)")
+
+
+@target("pddl", "PDDL domain and problem files of the actions, for classical planners", extra="planners")
+def pddl_target(job: Job) -> Emitted:
+    return Emitted(*export(job.kb, job.out, hierarchical=False, problem=job.problem))
+
+
+@target("hddl", "HDDL domain and problem files of the task hierarchy, for HTN planners", extra="planners")
+def hddl_target(job: Job) -> Emitted:
+    return Emitted(*export(job.kb, job.out, hierarchical=True, problem=job.problem))
 
 
 def export(

@@ -19,12 +19,12 @@ from pathlib import Path
 import click
 
 from thinknet_dsl import render
-from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE, given_project, project_option
 from thinknet_dsl.fileio import FileRefused, read_text
+from thinknet_dsl.lines import lines_with_ends, split_lines
 from thinknet_dsl.output import write_file
 from thinknet_dsl.project import project_root, refusal
+from thinknet_dsl.shell import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE, given_project, project_option
 from thinknet_dsl.syntax.format import FormatError, format_source
-from thinknet_dsl.syntax.lines import lines_with_ends, split_lines
 
 STDIN = "-"
 

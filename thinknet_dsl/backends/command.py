@@ -1,0 +1,122 @@
+"""`tnetc compile` (to every registered target), `tnetc import` and `tnetc graph`."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from thinknet_dsl import output
+from thinknet_dsl.backends.errors import BackendError
+from thinknet_dsl.backends.targets import Job
+from thinknet_dsl.backends.targets import targets as all_targets
+from thinknet_dsl.compiler.command import usable
+from thinknet_dsl.diagnostics import has_errors
+from thinknet_dsl.model.lookup import UnknownName
+from thinknet_dsl.shell import (
+    EXIT_FINDINGS,
+    EXIT_USAGE,
+    check_outputs,
+    echo_diagnostics,
+    emit_text,
+    fail,
+    is_io_failure,
+    stdout_or_file,
+    with_cache_options,
+    write_output,
+)
+from thinknet_dsl.suggest import did_you_mean
+
+
+@click.command(name="compile")
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option(
+    "--target",
+    "-t",
+    "targets",
+    multiple=True,
+    default=["prompt"],
+    show_default=True,
+    help="What to emit (repeatable): " + "; ".join(f"`{t.name}`, {t.summary}" for t in all_targets().values()) + ".",
+)
+@click.option("-o", "--out", type=click.Path(file_okay=False, path_type=Path), default=Path("out"), show_default=True)
+@click.option(
+    "--problem", default=None, help="Restrict object parameters to this problem's objects; write only its PDDL/HDDL."
+)
+@click.option(
+    "--templates",
+    type=click.Path(file_okay=False, exists=True, path_type=Path),
+    default=None,
+    help="A folder of jinja2 templates that override the built-in ones.",
+)
+@with_cache_options
+def compile_command(
+    file: Path,
+    targets: tuple[str, ...],
+    out: Path,
+    problem: str | None,
+    templates: Path | None,
+    cache_dir: Path | None,
+    no_cache: bool,
+) -> None:
+    """Compile FILE to prompts, reply schemas, the IR as JSON, the original KB format, or PDDL/HDDL."""
+    known = all_targets()
+    for name in targets:
+        if name not in known:
+            hint = did_you_mean(name, known)
+            fail(f"unknown target `{name}`" + (f"; {hint}" if hint else f" (choose from {', '.join(known)})"))
+    check_outputs(folders=[out])
+    compilation = usable(file, cache_dir, no_cache, "Nothing was written.", problem=problem)
+    job = Job(compilation.kb, out, problem, templates)
+    written: list[Path] = []
+    for name in targets:
+        try:
+            emitted = known[name].emit(job)
+        except ImportError:
+            extra = known[name].extra
+            if extra is None:
+                raise
+            fail(f"`--target {name}` needs the `{extra}` extra, not installed: pip install 'thinknet-dsl[{extra}]'")
+        except (BackendError, UnknownName) as error:
+            fail(str(error), EXIT_FINDINGS)
+        except OSError as error:
+            fail(output.cannot_write(error.filename or out, error))
+        echo_diagnostics(emitted.diagnostics, files=compilation.kb.files)
+        written += emitted.files
+    warnings = len(compilation.diagnostics)
+    note = f" ({warnings} warning(s): run `tnetc check {file}`)" if warnings else ""
+    click.echo(f"Wrote {len(written)} file(s) to {out}{note}.", err=True)
+
+
+@click.command(name="import")
+@click.argument("source", type=click.Path(path_type=Path))
+@click.option(
+    "-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="The .tnet file to write."
+)
+def import_command(source: Path, out: Path) -> None:
+    """Import a knowledge base in the Think_Net paper's JSON format and write it as .tnet."""
+    from thinknet_dsl.backends.thinknet_kb import read_kb_json
+    from thinknet_dsl.syntax.format import format_module
+
+    check_outputs([out])
+    module, diagnostics = read_kb_json(source)
+    echo_diagnostics(diagnostics)
+    if module is None or has_errors(diagnostics):
+        click.echo(f"Could not import `{source}`; nothing was written.", err=True)
+        sys.exit(EXIT_USAGE if is_io_failure(diagnostics) else EXIT_FINDINGS)
+    write_output(out, format_module(module))
+    click.echo(f"Wrote {out}: {len(module.declarations)} declaration(s).", err=True)
+
+
+@click.command()
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--format", "fmt", type=click.Choice(["mermaid", "dot"]), default="mermaid", show_default=True)
+@stdout_or_file("graph")
+@with_cache_options
+def graph(file: Path, fmt: str, out: Path | None, cache_dir: Path | None, no_cache: bool) -> None:
+    """Draw the task-word graph: may-generate and may-follow edges, recursion marked."""
+    from thinknet_dsl.backends.graph import dot, mermaid
+
+    text = (mermaid if fmt == "mermaid" else dot)(usable(file, cache_dir, no_cache, "Nothing was drawn.").kb)
+    emit_text(text, out)
