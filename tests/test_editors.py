@@ -28,7 +28,7 @@ from thinknet_dsl.syntax.format import format_source
 from thinknet_dsl.syntax.parse import parse_text
 
 ROOT = Path(__file__).parent.parent
-LARK_GRAMMAR = ROOT / "thinknet_dsl" / "grammar" / "tnet.lark"
+LARK_GRAMMAR = ROOT / "grammar" / "tnet.lark"
 VSCODE = ROOT / "editors" / "vscode"
 VIM = ROOT / "editors" / "vim"
 EXAMPLES = sorted((ROOT / "examples").glob("*.tnet"))

@@ -13,7 +13,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from importlib import resources
 from pathlib import Path
 
 import jinja2
@@ -30,6 +29,7 @@ from thinknet_dsl.lsp.incremental import IncrementalParser
 from thinknet_dsl.lsp.workspace import Parses, check_buffer
 from thinknet_dsl.model.ir import Span
 from thinknet_dsl.model.resolve import load
+from thinknet_dsl.resources import data_folder
 
 MARKER = "TNETC-SECRET-5b1e0c9d"
 PACKAGE = Path(__file__).resolve().parents[2]
@@ -363,7 +363,7 @@ def test_a_template_name_leaving_the_folder_is_located(project: Path, tmp_path: 
 
 def test_the_prompt_backend_refuses_a_bad_template_name_itself(project: Path, tmp_path: Path) -> None:
     """Defence in depth: a knowledge base that skipped the check still cannot name `../…`."""
-    package = resources.files("thinknet_dsl") / "templates"
+    package = data_folder("templates")
     up = os.path.relpath(secret_path(tmp_path), str(package))
     path = kb(project, "", manager=f'manager Tidy {{ template "{up}" }}')
     compilation = compile_file(path)
@@ -381,7 +381,7 @@ def test_the_prompt_backend_refuses_a_bad_template_name_itself(project: Path, tm
 def test_templates_cannot_reach_outside_their_folders(project: Path, tmp_path: Path, tag: str, how: str) -> None:
     folder = project / "templates"
     folder.mkdir()
-    package = str(resources.files("thinknet_dsl") / "templates")
+    package = str(data_folder("templates"))
     target = {
         "dot-dot from the folder": os.path.relpath(secret_path(tmp_path), folder),
         "dot-dot from the package": os.path.relpath(secret_path(tmp_path), package),

@@ -1,8 +1,8 @@
 """Think_Net prompts: the paper's input JSON for each task word, and the prompt text around it.
 
 The input JSON has exactly the paper's keys, in its order (`PromptEmitter.input`). The prompt
-is rendered from jinja2 templates shipped in `thinknet_dsl/templates/` (read through
-`importlib.resources`), which a user directory may override file by file. Template names are
+is rendered from the jinja2 templates shipped in the top-level `templates/` (found by
+`resources.data_folder`), which a user directory may override file by file. Template names are
 paths inside these folders only: a name with `..`, a leading `/`, a backslash or a drive letter
 is refused, and a user's file is read only when its real path is inside the folder, with the size
 limit. Templates run sandboxed with `StrictUndefined`, bounded in what they make and how long they
@@ -17,8 +17,6 @@ import os
 import traceback
 from collections.abc import Callable
 from functools import cached_property, lru_cache
-from importlib import resources
-from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +38,7 @@ from thinknet_dsl.fileio import read_text
 from thinknet_dsl.model import calls, ir, patterns
 from thinknet_dsl.output import make_folder, write_file
 from thinknet_dsl.project import printable, template_name_problem
+from thinknet_dsl.resources import data_folder
 
 TASK_TEMPLATE = "task.j2"
 MANAGER_TEMPLATE = "manager.j2"
@@ -79,10 +78,10 @@ class TemplateProblem(BackendError):
 
 
 class PackageTemplates(jinja2.BaseLoader):
-    """The templates shipped in the package, found through `importlib.resources`."""
+    """The templates shipped with tnetc (`resources.data_folder("templates")`)."""
 
-    def __init__(self, root: Traversable | None = None) -> None:
-        self.root = root or resources.files("thinknet_dsl") / "templates"
+    def __init__(self) -> None:
+        self.root = data_folder("templates")
 
     def get_source(self, environment: jinja2.Environment, template: str) -> tuple[str, str, Callable[[], bool]]:
         path = self.root.joinpath(*split_template_path(template))  # no `..`: TemplateNotFound
@@ -131,7 +130,7 @@ class FolderTemplates(jinja2.BaseLoader):
 
 
 def shipped_templates() -> list[str]:
-    """Names of the templates in the package."""
+    """Names of the templates shipped with tnetc."""
     return PackageTemplates().list_templates()
 
 
@@ -488,7 +487,7 @@ def render_prompt(
     problem: str | None = None,
     templates: Path | None = None,
 ) -> str:
-    """The full prompt for `task`, from the package's templates or the user's `templates` directory."""
+    """The full prompt for `task`, from the shipped templates or the user's `templates` directory."""
     return PromptEmitter(kb, problem, templates).prompt(task, values)
 
 
