@@ -144,11 +144,14 @@ def _store(folder: CacheFolder, names: tuple[str, str], hashes: dict[str, str], 
         pass  # a read-only or full disk costs speed, never correctness
 
 
-def compile_file(path: Path, cache_dir: Path | None = None, project: Path | None = None) -> Compilation:
+def compile_file(
+    path: str | os.PathLike[str], cache_dir: Path | None = None, project: Path | None = None
+) -> Compilation:
     """Parse, resolve and check `path` and its imports, read from the project rooted at `project`
     (default: `project.project_root(path)`); `cache_dir=None` disables caching."""
     from thinknet_dsl.check import check
 
+    path = Path(path)
     entry = (CacheFolder(cache_dir), _entry_names(path, project)) if cache_dir else None
     if entry and (hit := _lookup(*entry, path, project)):
         return hit

@@ -85,11 +85,12 @@ def _not_read(
 
 
 def load(
-    root: Path, reader: Reader = read_bytes, parse: Parser = parse_text, project: Path | None = None
+    root: str | os.PathLike[str], reader: Reader = read_bytes, parse: Parser = parse_text, project: Path | None = None
 ) -> Resolution:
     """Parse `root` and every file it imports (reading with `reader`, parsing with `parse`, e.g.
     the language server's incremental parser), then merge them. Only files of the project rooted
     at `project` (default: `project_root(root)`) are read."""
+    root = Path(root)
     project = Path(os.path.abspath(project)) if project else project_root(root)
     modules: list[ir.Module] = []
     diagnostics: list[Diagnostic] = []
