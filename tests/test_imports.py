@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from thinknet_dsl.check.context import components
+
 PACKAGE = Path(__file__).parent.parent / "thinknet_dsl"
 ROOT = "thinknet_dsl"
 
@@ -62,44 +64,10 @@ def _part(module: str) -> str:
 
 
 def _cycles(nodes: Iterable[str], successors: Callable[[str], Iterable[str]]) -> list[list[str]]:
-    """The strongly connected components of more than one node (Tarjan's algorithm, without recursion)."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on_stack: set[str] = set()
-    found: list[list[str]] = []
-    for start in nodes:
-        if start in index:
-            continue
-        work = [(start, iter(sorted(successors(start))))]
-        index[start] = low[start] = len(index)
-        stack.append(start)
-        on_stack.add(start)
-        while work:
-            node, children = work[-1]
-            child = next(children, None)
-            if child is None:
-                work.pop()
-                if work:
-                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
-                if low[node] == index[node]:
-                    component = []
-                    while True:
-                        member = stack.pop()
-                        on_stack.discard(member)
-                        component.append(member)
-                        if member == node:
-                            break
-                    if len(component) > 1:
-                        found.append(sorted(component))
-            elif child not in index:
-                index[child] = low[child] = len(index)
-                stack.append(child)
-                on_stack.add(child)
-                work.append((child, iter(sorted(successors(child)))))
-            elif child in on_stack:
-                low[node] = min(low[node], index[child])
-    return found
+    """The strongly connected components of more than one node (the checker's own algorithm, which
+    finds recursion in knowledge bases)."""
+    graph = {node: sorted(successors(node)) for node in nodes}
+    return [sorted(component) for component in components(graph) if len(component) > 1]
 
 
 def _explained(cycles: list[list[str]], edges: Callable[[str, str], list[str]]) -> str:

@@ -256,7 +256,7 @@ class Context:
         """For each recursive task, the tasks of its cycle (its strongly connected component)."""
         graph = {name: [c for c in kids if c in self.kb.tasks] for name, kids in self.children.items()}
         found: dict[str, list[str]] = {}
-        for component in _components(graph):
+        for component in components(graph):
             if len(component) > 1 or component[0] in graph[component[0]]:
                 for name in component:
                     found[name] = component
@@ -312,7 +312,7 @@ class Context:
         return refs
 
 
-def _components(graph: Mapping[str, list[str]]) -> Iterator[list[str]]:
+def components(graph: Mapping[str, list[str]]) -> Iterator[list[str]]:
     """Strongly connected components (Tarjan's algorithm, iterative)."""
     index: dict[str, int] = {}
     low: dict[str, int] = {}
