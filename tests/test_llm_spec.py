@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+import thinknet_dsl.runtime  # noqa: F401  (registers the runtime's schemes: `offline`, `noisy`)
 from thinknet_dsl.llm import LLMConfigError, OpenAIChat, Replay, make_llm
 
 
@@ -26,16 +27,20 @@ def test_replay_spec(tmp_path):
 @pytest.mark.parametrize(
     ("spec", "options", "says"),
     [
-        ("offline", {}, "`offline` is provided by the runtime"),
-        ("opnai:gpt-4o", {}, "unknown LLM backend `opnai`; did you mean `openai`?"),
-        ("http:foo", {}, "unknown LLM backend `http`; write openai:MODEL, replay:RUN.json or offline"),
+        ("offline", {}, "`offline` needs the knowledge base and the problem, which the runtime provides"),
+        (
+            "opnai:gpt-4o",
+            {},
+            "column 1: unknown LLM backend `opnai`; did you mean `openai`? (the schemes: openai:MODEL,",
+        ),
+        ("http:foo", {}, "unknown LLM backend `http` (the schemes: openai:MODEL, replay:RUN.json, offline, noisy:"),
         (
             "gpt-4o",
             {},
-            "`gpt-4o` is not an LLM spec: write openai:MODEL, replay:RUN.json or offline (e.g. openai:gpt-4o)",
+            "`gpt-4o` names no scheme: write SCHEME:TARGET, e.g. openai:gpt-4o (the schemes: openai:MODEL, replay:",
         ),
-        ("openai:", {}, "`openai:` names no model: write openai:MODEL"),
-        ("replay: ", {}, "names no recorded run: write replay:RUN.json"),
+        ("openai:", {}, "LLM spec `openai:`, column 8: no model after `openai:`: write openai:MODEL"),
+        ("replay: ", {}, "no recorded run after `replay:`: write replay:RUN.json"),
         ("replay:run.json", {"base_url": "http://x"}, "`replay` takes no option base_url (it takes: none)"),
         ("openai:m", {"colour": "red", "base_url": "http://x"}, "`openai` takes no option colour (it takes: api_key,"),
     ],

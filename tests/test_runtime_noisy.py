@@ -10,10 +10,10 @@ import pytest
 from conftest import knowledge_base
 
 from thinknet_dsl.compiler import compile_file
-from thinknet_dsl.llm import LLMConfigError, Reply, Request, make_llm, parse_reply
+from thinknet_dsl.llm import LLMConfigError, Reply, Request, make_llm, parse_reply, parse_spec
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime import Run, create_llm, expand, start_run
-from thinknet_dsl.runtime.noisy import FAULTS, Noisy, Settings, parse_spec
+from thinknet_dsl.runtime.noisy import FAULTS, Noisy, Settings, settings
 from thinknet_dsl.verify.objects import Objects
 
 ROOT = Path(__file__).parent.parent
@@ -80,7 +80,7 @@ def faulted(kb: ir.KnowledgeBase, fault: str, seeds: range = range(12)) -> list[
     """The steps and the description of the reply with `fault` injected, for each seed."""
     out = []
     for seed in seeds:
-        reply = ask(kb, Settings("fixed", rate=1.0, seed=seed, faults=(fault,)))
+        reply = ask(kb, Settings(rate=1.0, seed=seed, faults=(fault,)))
         (description,) = reply.meta["injected"]
         assert description.startswith(f"{fault}: ") and reply.meta["id"] == "r1"
         out.append((json.loads(reply.text)["subtask_sequence"], description))
@@ -88,21 +88,21 @@ def faulted(kb: ir.KnowledgeBase, fault: str, seeds: range = range(12)) -> list[
 
 
 def test_the_spec_has_defaults_and_refuses_what_it_does_not_know() -> None:
-    assert parse_spec("noisy:offline") == Settings("offline", 0.3, 0, FAULTS)
-    assert parse_spec("noisy:openai:gpt-4o?rate=0.5&seed=7&faults=alias,json") == Settings(
-        "openai:gpt-4o", 0.5, 7, ("alias", "json")
-    )
+    plain = parse_spec("noisy:offline")
+    assert settings(plain) == Settings(0.3, 0, FAULTS) and plain.inner == parse_spec("offline")
+    tuned = parse_spec("noisy:openai:gpt-4o?rate=0.5&seed=7&faults=alias,json")
+    assert settings(tuned) == Settings(0.5, 7, ("alias", "json")) and tuned.inner == parse_spec("openai:gpt-4o")
     for spec, message in [
-        ("noisy:offline?rate=2", "rate must lie between 0 and 1, not 2"),
-        ("noisy:offline?rate=often", "option `rate` must be a number, not `often`"),
-        ("noisy:offline?faults=alais", "has no fault `alais`; did you mean `alias`?"),
+        ("noisy:offline?rate=2", "column 15: `noisy:` rate must lie between 0 and 1, not 2"),
+        ("noisy:offline?rate=often", "column 15: `noisy:` option `rate` must be a number, not `often`"),
+        ("noisy:offline?seed=1&faults=alais", "column 22: `noisy:` has no fault `alais`; did you mean `alias`?"),
         ("noisy:offline?faults=", "faults= names no fault"),
-        ("noisy:offline?sead=1", "takes no option `sead`; did you mean `seed`?"),
-        ("noisy:?rate=0.1", "wraps no model"),
+        ("noisy:offline?sead=1", "column 15: `noisy:` takes no option `sead`; did you mean `seed`?"),
+        ("noisy:?rate=0.1", "column 7: no model to wrap after `noisy:`"),
     ]:
         with pytest.raises(LLMConfigError, match=message.replace("?", r"\?")):
-            parse_spec(spec)
-    with pytest.raises(LLMConfigError, match="`noisy` is provided by the runtime"):
+            settings(parse_spec(spec))
+    with pytest.raises(LLMConfigError, match="`noisy` needs the knowledge base and the problem, which the runtime"):
         make_llm("noisy:offline")
 
 
@@ -156,7 +156,7 @@ def test_extra_and_missing_steps(stack: ir.KnowledgeBase) -> None:
 def test_broken_json_fails_strict_parsing(stack: ir.KnowledgeBase) -> None:
     ways = set()
     for seed in range(12):
-        reply = ask(stack, Settings("fixed", rate=1.0, seed=seed, faults=("json",)))
+        reply = ask(stack, Settings(rate=1.0, seed=seed, faults=("json",)))
         with pytest.raises(json.JSONDecodeError):
             json.loads(reply.text)
         (description,) = reply.meta["injected"]
@@ -172,18 +172,18 @@ def test_recursion_refused_only_by_recursive_tasks(stack: ir.KnowledgeBase) -> N
             assert steps == [{"action": "Unstack", "parameters": STEPS[2]["parameters"]}]
         else:
             assert steps == STEPS[:2]  # the actions alone: the recursive step is left out
-    unchanged = ask(stack, Settings("fixed", rate=1.0, faults=("recursion",)), task="Move")
+    unchanged = ask(stack, Settings(rate=1.0, faults=("recursion",)), task="Move")
     assert unchanged.text == REPLY and unchanged.meta["injected"] == []
 
 
 def test_the_rate_and_the_seed_decide_deterministically(stack: ir.KnowledgeBase) -> None:
-    assert ask(stack, Settings("fixed", rate=0.0)).text == REPLY
-    first = [ask(stack, Settings("fixed", rate=0.3, seed=1), prompt=f"node {i}") for i in range(200)]
-    again = [ask(stack, Settings("fixed", rate=0.3, seed=1), prompt=f"node {i}") for i in range(200)]
-    other = [ask(stack, Settings("fixed", rate=0.3, seed=2), prompt=f"node {i}") for i in range(200)]
+    assert ask(stack, Settings(rate=0.0)).text == REPLY
+    first = [ask(stack, Settings(rate=0.3, seed=1), prompt=f"node {i}") for i in range(200)]
+    again = [ask(stack, Settings(rate=0.3, seed=1), prompt=f"node {i}") for i in range(200)]
+    other = [ask(stack, Settings(rate=0.3, seed=2), prompt=f"node {i}") for i in range(200)]
     assert [r.text for r in first] == [r.text for r in again]
     assert [r.text for r in first] != [r.text for r in other]
-    llm = Noisy(Fixed(REPLY), stack, stack.problems["tower"], Settings("fixed", rate=0.3, seed=1), "noisy:fixed")
+    llm = Noisy(Fixed(REPLY), stack, stack.problems["tower"], Settings(rate=0.3, seed=1), "noisy:fixed")
     assert llm.for_sample(1).settings.seed == 2 and llm.for_sample(1).inner is llm.inner
     share = sum(bool(r.meta["injected"]) for r in first) / len(first)
     assert 0.2 < share < 0.4

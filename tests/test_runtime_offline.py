@@ -127,7 +127,7 @@ def test_the_factory_passes_other_specs_to_make_llm_and_keeps_its_errors(assembl
     assert llm.name == "openai:m"
     with pytest.raises(LLMConfigError, match="`offline` takes no option base_url"):
         create_llm("offline", kb=assembly, problem="desk_lamp", base_url="http://x")
-    with pytest.raises(LLMConfigError, match="provided by the runtime"):
+    with pytest.raises(LLMConfigError, match="`offline` needs the knowledge base and the problem, which the runtime"):
         make_llm("offline")
 
 

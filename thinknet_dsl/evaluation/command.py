@@ -10,7 +10,15 @@ from pathlib import Path
 import click
 
 from thinknet_dsl.cli import PLANNERS_MISSING, _fail, _usable, check_outputs, with_cache_options, write_output
-from thinknet_dsl.runtime.command import max_calls_option, max_depth_option, repair_plan_option, save
+from thinknet_dsl.llm.spec import LLMSpec
+from thinknet_dsl.runtime.command import (
+    SchemesOption,
+    llm_spec,
+    max_calls_option,
+    max_depth_option,
+    repair_plan_option,
+    save,
+)
 
 
 def _slug(text: str) -> str:
@@ -29,7 +37,7 @@ def _folder(report: Path, file: Path, spec: str) -> Path:
         _fail(cannot_write(error.filename or folder, error))
 
 
-async def _trials(kb, spec: str, problems: list[str], samples: int, base_url: str | None, **options):
+async def _trials(kb, spec: LLMSpec, problems: list[str], samples: int, base_url: str | None, **options):
     """The trials of one knowledge base with one spec: one backend per problem, shared by its samples;
     `options` go to `evaluate`."""
     from thinknet_dsl.evaluation.run import evaluate
@@ -59,7 +67,9 @@ async def _trials(kb, spec: str, problems: list[str], samples: int, base_url: st
     multiple=True,
     default=["offline"],
     show_default=True,
-    help="A backend as for `tnetc plan` (`openai:MODEL`, `replay:RUN.json`, `offline`); repeat to compare.",
+    cls=SchemesOption,
+    metavar="SPEC",
+    help="A backend as for `tnetc plan` ({forms}); repeat to compare.",
 )
 @click.option("--samples", type=click.IntRange(min=1), default=1, show_default=True, help="Runs per problem.")
 @click.option("--problem", "problems", multiple=True, help="Only these problems (repeatable; default: all).")
@@ -120,6 +130,7 @@ def evaluate_command(
     from thinknet_dsl.runtime import Limits
 
     check_outputs([json_out, plot], [report])
+    parsed = [llm_spec(text) for text in specs]
     simulator = physics() if simulate else None
     if simulate and simulator is None:
         click.echo("The `sim` extra is not installed: plans are not simulated, so no plan success rate.", err=True)
@@ -132,15 +143,15 @@ def evaluate_command(
         unknown = [name for name in chosen if name not in kb.problems]
         if unknown:
             _fail(f"{file}: no problem {', '.join(f'`{n}`' for n in unknown)} (it has: {', '.join(kb.problems)})")
-        for spec in specs:
-            pictures = _folder(report, file, spec) if report is not None and simulator is not None else None
+        for spec in parsed:
+            pictures = _folder(report, file, spec.text) if report is not None and simulator is not None else None
             try:
                 trials = asyncio.run(_trials(kb, spec, chosen, samples, base_url, pictures=pictures, **options))
             except LLMError as error:
                 _fail(f"--llm {spec}: {error}")
             except ImportError:
                 _fail(PLANNERS_MISSING)
-            evaluations.append(Evaluation(str(file), spec, trials))
+            evaluations.append(Evaluation(str(file), spec.text, trials))
     table = markdown(evaluations)
     click.echo(table, nl=False)
     if json_out is not None:

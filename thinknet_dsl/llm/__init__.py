@@ -1,4 +1,13 @@
-"""LLM access: one small async interface (`LLM`) with OpenAI-compatible, replay and cached backends."""
+"""LLM access: one small async interface (`LLM`) with OpenAI-compatible, replay and cached backends,
+chosen by a parsed spec (`parse_spec`, `make_llm`) from the registry of schemes (`llm.schemes`).
+
+The backends load on first use (`OpenAIChat` imports httpx), so importing this package stays light.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 from thinknet_dsl.llm.base import (
     LLM,
@@ -15,11 +24,32 @@ from thinknet_dsl.llm.base import (
     Usage,
     request_key,
 )
-from thinknet_dsl.llm.cache import CachedLLM
-from thinknet_dsl.llm.openai import OpenAIChat, strict_schema
-from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
-from thinknet_dsl.llm.replay import Replay, record
-from thinknet_dsl.llm.spec import make_llm
+from thinknet_dsl.llm.schemes import Scheme, register
+from thinknet_dsl.llm.spec import LLMSpec, LLMSpecError, make_llm, parse_spec
+
+if TYPE_CHECKING:
+    from thinknet_dsl.llm.cache import CachedLLM
+    from thinknet_dsl.llm.openai import OpenAIChat, strict_schema
+    from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
+    from thinknet_dsl.llm.replay import Replay, record
+
+#: The names loaded on first use, by the module that defines them.
+_LAZY = {
+    "CachedLLM": "cache",
+    "OpenAIChat": "openai",
+    "strict_schema": "openai",
+    "ReplyParseError": "parse",
+    "parse_reply": "parse",
+    "Replay": "replay",
+    "record": "replay",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+
 
 __all__ = [
     "LLM",
@@ -29,6 +59,8 @@ __all__ = [
     "LLMError",
     "LLMRateLimited",
     "LLMRejected",
+    "LLMSpec",
+    "LLMSpecError",
     "LLMTimeout",
     "LLMUnavailable",
     "Message",
@@ -37,10 +69,13 @@ __all__ = [
     "Reply",
     "ReplyParseError",
     "Request",
+    "Scheme",
     "Usage",
     "make_llm",
     "parse_reply",
+    "parse_spec",
     "record",
+    "register",
     "request_key",
     "strict_schema",
 ]

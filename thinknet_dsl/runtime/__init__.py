@@ -1,7 +1,8 @@
 """The planning runtime: a task forest expanded by an LLM (or the symbolic `offline` stand-in), checked as it grows."""
 
 from thinknet_dsl.runtime.expand import Limits, expand, repair_prompt, start_run
-from thinknet_dsl.runtime.offline import Offline, create_llm
+from thinknet_dsl.runtime.offline import Offline
+from thinknet_dsl.runtime.schemes import create_llm
 from thinknet_dsl.runtime.tree import Exchange, Failure, Run, RunFileError, TaskNode, kb_hash
 from thinknet_dsl.runtime.validate import Child, ReplyValidator, Validation
 

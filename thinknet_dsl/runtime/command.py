@@ -26,12 +26,37 @@ from thinknet_dsl.cli import (
     check_outputs,
     with_cache_options,
 )
+from thinknet_dsl.llm.schemes import SCHEMES, described, listing
+from thinknet_dsl.llm.spec import LLMSpec, LLMSpecError, parse_spec
 from thinknet_dsl.runtime.tree import MAX_TREE_DEPTH
 
 if TYPE_CHECKING:
     from thinknet_dsl.runtime.expand import Status
     from thinknet_dsl.runtime.tree import Run
     from thinknet_dsl.verify.report import Report
+
+
+class SchemesOption(click.Option):
+    """An option whose help names the registered LLM schemes when it is shown (`{described}`: each
+    one's form and summary; `{forms}`; `{cacheable}`: those whose replies are cached), so a scheme
+    registered after this module was imported is listed too."""
+
+    def get_help_record(self, ctx: click.Context) -> tuple[str, str] | None:
+        template = self.help or ""
+        cacheable = ", ".join(f"`{s.name}:`" for s in SCHEMES.values() if s.cacheable) or "none"
+        self.help = template.format(described=described(), forms=listing(), cacheable=cacheable)
+        try:
+            return super().get_help_record(ctx)
+        finally:
+            self.help = template
+
+
+def llm_spec(text: str) -> LLMSpec:
+    """`--llm TEXT` parsed; a bad spec is a usage error saying where and listing the schemes."""
+    try:
+        return parse_spec(text)
+    except LLMSpecError as error:
+        _fail(str(error))
 
 
 def show_tree(run: Run) -> str:
@@ -117,11 +142,12 @@ repair_plan_option = click.option(
 @click.option("--problem", required=True, help="The problem of FILE to plan.")
 @click.option(
     "--llm",
-    "spec",
+    "llm_text",
+    cls=SchemesOption,
+    metavar="SPEC",
     default="offline",
     show_default=True,
-    help="`openai:MODEL` (any OpenAI-compatible server), `replay:RUN.json`, or `offline` (a symbolic "
-    "stand-in, not an LLM).",
+    help="The backend: {described}.",
 )
 @click.option("--base-url", default=None, help="The server's base URL (default: $TNETC_LLM_BASE_URL or OpenAI).")
 @click.option("--json-mode", is_flag=True, help="Ask for plain JSON instead of a strict JSON Schema.")
@@ -138,9 +164,11 @@ repair_plan_option = click.option(
 @repair_plan_option
 @click.option(
     "--llm-cache/--no-llm-cache",
+    cls=SchemesOption,
     default=True,
     show_default=True,
-    help="Answer identical requests to an `openai:` model from the cache (in the cache folder's `llm/`).",
+    help="Answer identical requests from the cache (in the cache folder's `llm/`) when the backend allows it "
+    "({cacheable}).",
 )
 @click.option("--templates", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None)
 @click.option(
@@ -161,7 +189,7 @@ repair_plan_option = click.option(
 def plan(
     file: Path,
     problem: str,
-    spec: str,
+    llm_text: str,
     base_url: str | None,
     json_mode: bool,
     timeout: float | None,
@@ -189,26 +217,26 @@ def plan(
     from thinknet_dsl.verify.report import summary
 
     check_outputs([out])
+    spec = llm_spec(llm_text)
     kb = _usable(file, cache_dir, no_cache, "Nothing was planned.", problem=problem).kb
     try:
-        run = Run.load(out) if resume else start_run(kb, problem, spec)
+        run = Run.load(out) if resume else start_run(kb, problem, spec.text)
         if resume:
             run.reopen()
         options = {"base_url": base_url, "json_mode": json_mode or None, "timeout": timeout}
         llm = create_llm(spec, kb=kb, problem=problem, templates=templates, **options)
-        planners = planner_llms(kb, spec, **options)
+        planners = planner_llms(kb, spec, problem=problem, templates=templates, **options)
     except (RunFileError, LLMError) as error:
         _fail(str(error))
     except ImportError:  # `offline` plans with the planners
         _fail(PLANNERS_MISSING)
     folder = _cache_dir(cache_dir, no_cache)
-    if llm_cache and folder is not None and spec.strip().lower().startswith("openai:"):
+    if llm_cache and folder is not None and spec.scheme.cacheable:
         llm = CachedLLM(llm, folder / "llm")
         planners = {word: CachedLLM(routed, folder / "llm") for word, routed in planners.items()}
-    if spec.strip().lower().removeprefix("noisy:").split("?")[0] == "offline":
-        click.echo(
-            "Using `offline`: a symbolic stand-in that answers from a planner's decomposition, not an LLM.", err=True
-        )
+    answering = spec.innermost.scheme
+    if answering.notice:
+        click.echo(f"Using `{answering.name}`: {answering.notice}.", err=True)
     display = _Display(out, sys.stderr.isatty())
     limits = Limits(max_depth=max_depth, max_calls=max_calls, max_tokens=max_tokens, retries=retries)
 

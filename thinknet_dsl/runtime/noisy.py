@@ -26,15 +26,15 @@ import random
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
-from urllib.parse import parse_qsl
 
-from thinknet_dsl.llm.base import LLM, LLMConfigError, Reply, Request, request_key
+from thinknet_dsl.llm.base import LLM, Reply, Request, request_key
 from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
+from thinknet_dsl.llm.spec import LLMSpec
 from thinknet_dsl.model import ir
+from thinknet_dsl.model.lookup import find_problem
 from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.plan import show_call
 
-SCHEME = "noisy"
 FAULTS = ("count", "alias", "arity", "extra", "missing", "json", "recursion")
 DEFAULT_RATE = 0.3
 _UNKNOWN_PARAMETERS = ("quantity", "position_hint", "tool")
@@ -42,51 +42,42 @@ _UNKNOWN_PARAMETERS = ("quantity", "position_hint", "tool")
 
 @dataclass(frozen=True)
 class Settings:
-    """What a `noisy:` spec asks for: the wrapped spec, the share of replies perturbed, the seed, the faults."""
+    """What a `noisy:` spec asks for: the share of replies perturbed, the seed, the faults."""
 
-    inner: str
     rate: float = DEFAULT_RATE
     seed: int = 0
     faults: tuple[str, ...] = FAULTS
 
 
-def _number(key: str, text: str, kind: Callable[[str], Any]) -> Any:
+def _number(spec: LLMSpec, key: str, text: str, kind: Callable[[str], Any]) -> Any:
     try:
         return kind(text)
     except ValueError:
-        raise LLMConfigError(f"`noisy:` option `{key}` must be a number, not `{text}`") from None
+        raise spec.error(f"`noisy:` option `{key}` must be a number, not `{text}`", key) from None
 
 
-def parse_spec(spec: str) -> Settings:
-    """The settings of `noisy:INNER[?rate=R&seed=S&faults=F,...]`; a malformed spec is an `LLMConfigError`."""
-    scheme, _, rest = spec.strip().partition(":")
-    if scheme.lower() != SCHEME:
-        raise LLMConfigError(f"`{spec}` is not a noisy: spec")
-    inner, _, query = rest.rpartition("?") if "?" in rest else (rest, "", "")
-    if not inner.strip():
-        raise LLMConfigError(f"`{spec}` wraps no model: write noisy:SPEC?rate=R, e.g. noisy:offline?rate=0.3")
-    settings = Settings(inner.strip())
-    for key, value in parse_qsl(query, keep_blank_values=True):
+def settings(spec: LLMSpec) -> Settings:
+    """The settings of a parsed `noisy:INNER[?rate=R&seed=S&faults=F,...]` (the parser has checked the
+    option names); a bad value is an `LLMSpecError` located at its option."""
+    found = Settings()
+    for key, value in spec.query:
         if key == "rate":
-            rate = _number(key, value, float)
+            rate = _number(spec, key, value, float)
             if not 0 <= rate <= 1:
-                raise LLMConfigError(f"`noisy:` rate must lie between 0 and 1, not {value}")
-            settings = replace(settings, rate=rate)
+                raise spec.error(f"`noisy:` rate must lie between 0 and 1, not {value}", key)
+            found = replace(found, rate=rate)
         elif key == "seed":
-            settings = replace(settings, seed=_number(key, value, int))
-        elif key == "faults":
+            found = replace(found, seed=_number(spec, key, value, int))
+        else:
             names = tuple(name.strip() for name in value.split(",") if name.strip())
             for name in names:
                 if name not in FAULTS:
                     hint = did_you_mean(name, FAULTS) or f"the faults are {', '.join(FAULTS)}"
-                    raise LLMConfigError(f"`noisy:` has no fault `{name}`; {hint}")
+                    raise spec.error(f"`noisy:` has no fault `{name}`; {hint}", key)
             if not names:
-                raise LLMConfigError(f"`noisy:` faults= names no fault (the faults are {', '.join(FAULTS)})")
-            settings = replace(settings, faults=names)
-        else:
-            hint = did_you_mean(key, ("rate", "seed", "faults")) or "it takes rate, seed and faults"
-            raise LLMConfigError(f"`noisy:` takes no option `{key}`; {hint}")
-    return settings
+                raise spec.error(f"`noisy:` faults= names no fault (the faults are {', '.join(FAULTS)})", key)
+            found = replace(found, faults=names)
+    return found
 
 
 def recursive_tasks(kb: ir.KnowledgeBase) -> frozenset[str]:
@@ -301,3 +292,10 @@ class Noisy:
 
     async def aclose(self) -> None:
         await self.inner.aclose()
+
+
+def wrap(inner: LLM, *, spec: LLMSpec, kb: ir.KnowledgeBase, problem: str) -> Noisy:
+    """The `noisy:` scheme's factory: `inner` (the backend of the spec it wraps) perturbed for `problem` of `kb`."""
+    found = find_problem(kb, problem)
+    assert found is not None
+    return Noisy(inner, kb, found, settings(spec), spec.text)

@@ -18,12 +18,10 @@ from typing import Any
 
 from thinknet_dsl.backends.planning.solve import PlanningError, solve
 from thinknet_dsl.backends.prompt import PromptEmitter
-from thinknet_dsl.llm.base import LLM, LLMConfigError, LLMError, Reply, Request, Usage, excerpt
-from thinknet_dsl.llm.spec import make_llm
+from thinknet_dsl.llm.base import LLMConfigError, LLMError, Reply, Request, Usage, excerpt
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.lookup import find_problem
 from thinknet_dsl.model.patterns import compile_patterns
-from thinknet_dsl.runtime import noisy
 from thinknet_dsl.runtime.feedback import FEEDBACK_START
 from thinknet_dsl.runtime.validate import pattern_bindings
 from thinknet_dsl.verify.decompose import explain_sequence
@@ -134,20 +132,3 @@ class Offline:
 
     async def aclose(self) -> None:
         return None
-
-
-def create_llm(spec: str, *, kb: ir.KnowledgeBase, problem: str, templates: Path | None = None, **options: Any) -> LLM:
-    """The backend `spec` names: `offline` for this problem, `noisy:SPEC?...` wrapping the backend SPEC
-    names (`thinknet_dsl.runtime.noisy`), else whatever `make_llm(spec, **options)` makes."""
-    if spec.strip().lower().startswith(f"{noisy.SCHEME}:"):
-        settings = noisy.parse_spec(spec)
-        inner = create_llm(settings.inner, kb=kb, problem=problem, templates=templates, **options)
-        found = find_problem(kb, problem)
-        assert found is not None
-        return noisy.Noisy(inner, kb, found, settings, spec.strip())
-    if spec.strip().lower() == NAME:
-        unknown = sorted(k for k, v in options.items() if v is not None)
-        if unknown:
-            raise LLMConfigError(f"`offline` takes no option {', '.join(unknown)}")
-        return Offline(kb, problem, templates=templates)
-    return make_llm(spec, **options)
