@@ -15,7 +15,7 @@ from typing import Any, Literal
 
 from thinknet_dsl.fileio import MAX_JSON_DEPTH, JSONLimitError, load_json, read_bytes
 
-Kind = Literal["unreadable", "encoding", "syntax", "limit"]
+Kind = Literal["unreadable", "encoding", "syntax", "limit", "shape"]
 #: The deepest nesting of a run file (and so of a replay file, which a run file is); within it
 #: pydantic validates and writes a run without reaching its own recursion bound (about 250 levels).
 RUN_DEPTH = 200
@@ -23,7 +23,9 @@ _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 class JSONFileError(ValueError):
-    """A JSON file that cannot be used: `kind` of failure, `detail` (why), `line` and `column` when known."""
+    """A JSON file that cannot be used: `kind` of failure, `detail` (why), `line` and `column` when known.
+
+    `shape` is JSON of the wrong shape, where `detail` is the whole reason (`journal.read` uses it)."""
 
     def __init__(self, kind: Kind, detail: str, line: int | None = None, column: int | None = None) -> None:
         super().__init__(detail)

@@ -19,7 +19,7 @@ from typing import Any
 
 from pydantic import TypeAdapter, ValidationError
 
-from thinknet_dsl import jsonfile
+from thinknet_dsl import journal, jsonfile
 from thinknet_dsl.llm.base import LLMConfigError, LLMError, Reply, Request, excerpt, request_key
 
 #: Checks a recorded reply as a run file's exchanges are checked (`tree.Exchange.reply`).
@@ -33,7 +33,7 @@ def record(request: Request, reply: Reply) -> dict[str, Any]:
 
 def _load(path: Path) -> list[Any]:
     try:
-        data = jsonfile.read(path, max_depth=jsonfile.RUN_DEPTH)  # a run file is a replay file
+        data = journal.read(path, max_depth=jsonfile.RUN_DEPTH)  # a run file is a replay file, its journal too
     except jsonfile.JSONFileError as error:
         raise LLMConfigError(error.message(path, "replay file")) from None
     exchanges = data.get("exchanges") if isinstance(data, dict) else None

@@ -30,6 +30,7 @@ from thinknet_dsl.runtime.tree import MAX_TREE_DEPTH
 
 if TYPE_CHECKING:
     from thinknet_dsl.runtime.expand import Status
+    from thinknet_dsl.runtime.runfile import RunFile
     from thinknet_dsl.runtime.tree import Run
     from thinknet_dsl.verify.report import Report
 
@@ -62,25 +63,29 @@ def status_line(status: Status) -> str:
     )
 
 
-def save(run: Run, out: Path) -> None:
-    """Write the run file; a failure is a usage error naming it."""
+def save(run: Run, out: Path | RunFile) -> None:
+    """Write the run file whole (a `RunFile`'s with its journal compacted into it); a failure is a
+    usage error naming it."""
     from thinknet_dsl.runtime import RunFileError
 
     try:
-        run.save(out)
+        if isinstance(out, Path):
+            run.save(out)
+        else:
+            out.close(run)
     except RunFileError as error:
         _fail(str(error))
 
 
 class _Display:
-    """Saves the run after every exchange (a failure, a `RunFileError`, ends the run) and, on a
-    terminal, keeps one status line up to date."""
+    """Saves the run after every exchange to its journal (a failure, a `RunFileError`, ends the
+    run) and, on a terminal, keeps one status line up to date."""
 
-    def __init__(self, out: Path, live: bool) -> None:
-        self.out, self.live, self.shown = out, live, 0.0
+    def __init__(self, run_file: RunFile, live: bool) -> None:
+        self.run_file, self.live, self.shown = run_file, live, 0.0
 
     def __call__(self, run: Run, status: Status) -> None:
-        run.save(self.out)
+        self.run_file.sync(run)
         if self.live and (status.in_flight == 0 or time.monotonic() - self.shown > 0.1):
             self.shown = time.monotonic()
             click.echo("\r\033[K" + status_line(status), err=True, nl=False)
@@ -180,14 +185,16 @@ def plan(
 ) -> None:
     """Expand PROBLEM's task into a task tree with an LLM, node by node, then verify the plan."""
     from thinknet_dsl.backends.errors import BackendError
+    from thinknet_dsl.journal import journal_path
     from thinknet_dsl.llm import CachedLLM, LLMError
     from thinknet_dsl.runtime import Limits, Run, RunFileError, create_llm, start_run
     from thinknet_dsl.runtime.allocate import allocate
     from thinknet_dsl.runtime.repair import expand_and_repair
     from thinknet_dsl.runtime.route import planner_llms
+    from thinknet_dsl.runtime.runfile import RunFile
     from thinknet_dsl.verify.report import summary
 
-    check_outputs([out])
+    check_outputs([out, journal_path(out)])
     kb = _usable(file, cache_dir, no_cache, "Nothing was planned.", problem=problem).kb
     try:
         run = Run.load(out) if resume else start_run(kb, problem, spec)
@@ -208,7 +215,8 @@ def plan(
         click.echo(
             "Using `offline`: a symbolic stand-in that answers from a planner's decomposition, not an LLM.", err=True
         )
-    display = _Display(out, sys.stderr.isatty())
+    run_file = RunFile(out)
+    display = _Display(run_file, sys.stderr.isatty())
     limits = Limits(max_depth=max_depth, max_calls=max_calls, max_tokens=max_tokens, retries=retries)
 
     def announce(round_number: int, charged: dict[str, list[str]]) -> None:
@@ -238,18 +246,18 @@ def plan(
     try:
         report = asyncio.run(session())
     except KeyboardInterrupt:
-        save(run, out)
+        save(run, run_file)
         _fail(f"interrupted; the run is saved in `{out}`: continue with `--resume`", EXIT_FINDINGS)
     except ImportError:  # `offline` and the verification need the planners
         _fail(PLANNERS_MISSING)
     except (BackendError, LLMError, RunFileError) as error:
-        save(run, out)
+        save(run, run_file)
         _fail(f"{error} (the run so far is saved in `{out}`)", EXIT_FINDINGS)
     unallocated = []
     if run.complete:
         assignments, unallocated = allocate(kb, run.leaves())
         run.allocation = [vars(a) for a in assignments]
-    save(run, out)
+    save(run, run_file)
     shown = {"tree": show_tree, "sequence": show_sequence}.get(show)
     click.echo(shown(run) if shown else run.text(), nl=False)
     for message in run.stopped:

@@ -134,7 +134,6 @@ class _Engine:
             **fields,
         )
         self.run.exchanges.append(exchange)
-        self.report()
         return exchange
 
     def since(self, moment: float) -> float:
@@ -191,8 +190,8 @@ class _Engine:
                     started_s=self.since(started),
                 )
                 self.run.failures.append(failure)
-                self.report()
                 node.status, node.findings = "failed", [f"node `{path}`: the LLM call failed: {error}"]
+                self.report()
                 return
             self.in_flight -= 1
             validation, warnings = self.check(node, reply)
@@ -220,15 +219,17 @@ class _Engine:
                     for c in validation.children
                 ]
                 node.status, node.findings = "expanded", validation.notes
+            elif attempt > self.limits.retries:
+                node.status = "failed"
+                node.findings = [f"node `{path}` (after {attempt} attempts): {f}" for f in validation.findings]
+            self.report()  # once the node reflects the exchange, so that a save of the run holds both
+            if node.status != "pending":
                 return
             messages = [
                 *messages[:1],
                 Message("assistant", reply.text),
                 Message("user", repair_prompt(validation.findings)),
             ]
-        node.status = "failed"
-        tries = self.limits.retries + 1
-        node.findings = [f"node `{path}` (after {tries} attempts): {f}" for f in validation.findings]
 
     async def grow(self, node: TaskNode, path: str, depth: int) -> None:
         """Expand `node` if it is pending, then its pending children, concurrently."""
@@ -259,7 +260,8 @@ async def expand(
 ) -> Run:
     """Expand every pending node of `run` (a new or a loaded one) in place, and return it.
 
-    `progress` is called with the run and a `Status` after each exchange (to save the file, show progress).
+    `progress` is called with the run and a `Status` after each exchange, once the node reflects it
+    (to save the file, show progress).
     `planners` maps task words to the LLM of the planner that owns them (default: `llm`).
     Raises `RunFileError` if `run` was made with another knowledge base."""
     if run.kb_hash != kb_hash(kb):

@@ -4,20 +4,23 @@ A run file is JSON (`Run.save` / `Run.load`). Its `tree` holds the roots in the 
 verify` reads (`task`, `parameters`, `children`, with further keys); `exchanges` every answered
 call: the messages sent, the raw reply with its timing and token usage, parse warnings and
 validation findings, in the form `replay:RUN.json` answers from; `failures` the calls that got no
-reply. No API key is ever part of it: only the LLM's spec is recorded.
+reply. No API key is ever part of it: only the LLM's spec is recorded. While `tnetc plan` runs, the
+file is written once and its changes appended to a journal beside it (`runtime.runfile`);
+`Run.load` applies the journal a killed run left.
 """
 
 from __future__ import annotations
 
 import hashlib
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, Field, ValidationError
 from pydantic_core import PydanticSerializationError
 
-from thinknet_dsl import jsonfile
+from thinknet_dsl import journal, jsonfile
 from thinknet_dsl.fileio import MAX_JSON_DEPTH
 from thinknet_dsl.llm.base import Reply
 from thinknet_dsl.model import ir
@@ -31,6 +34,18 @@ MAX_TREE_DEPTH = 64
 
 class RunFileError(ValueError):
     """A run file that cannot be read, or that belongs to another knowledge base or problem."""
+
+
+@contextmanager
+def writing(path: str | Path) -> Iterator[None]:
+    """What prevents writing the run to `path` (the write fails, the run nests too deeply for JSON),
+    raised inside, becomes a `RunFileError` naming `path`."""
+    try:
+        yield
+    except OSError as error:
+        raise RunFileError(cannot_write(path, error)) from None
+    except PydanticSerializationError as error:
+        raise RunFileError(f"cannot write `{path}`: the run cannot be written as JSON: {error}") from None
 
 
 def child_path(path: str, index: int, child: TaskNode) -> str:
@@ -148,21 +163,20 @@ class Run(BaseModel):
         """The run file's text."""
         return self.model_dump_json(indent=1) + "\n"
 
-    def save(self, path: str | Path) -> None:
-        """Write the run file whole (`output.write_file`: a unique temporary file, then a rename);
-        what prevents it (the write fails, the run nests too deeply for JSON) is a `RunFileError`."""
-        try:
-            write_file(path, self.text())
-        except OSError as error:
-            raise RunFileError(cannot_write(path, error)) from None
-        except PydanticSerializationError as error:
-            raise RunFileError(f"cannot write `{path}`: the run cannot be written as JSON: {error}") from None
+    def save(self, path: str | Path) -> bytes:
+        """Write the run file whole (`output.write_file`: a unique temporary file, then a rename) and
+        return the bytes written; what prevents it is a `RunFileError` (see `writing`)."""
+        with writing(path):
+            data = self.text().encode("utf-8")
+            write_file(path, data)
+        return data
 
     @classmethod
     def load(cls, path: str | Path) -> Run:
-        """Read a run file; a missing, malformed, too deeply nested or foreign file is a `RunFileError` naming it."""
+        """Read a run file, with the journal a killed run left beside it applied (`journal.read`); a
+        missing, malformed, too deeply nested or foreign file is a `RunFileError` naming it."""
         try:
-            data = jsonfile.read(path, max_depth=jsonfile.RUN_DEPTH)
+            data = journal.read(path, max_depth=jsonfile.RUN_DEPTH)
         except jsonfile.JSONFileError as error:
             raise RunFileError(error.message(path, "run file")) from None
         try:

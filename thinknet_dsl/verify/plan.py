@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from thinknet_dsl import jsonfile
+from thinknet_dsl import journal, jsonfile
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.fileio import MAX_JSON_DEPTH
 from thinknet_dsl.model.ir import Span
@@ -219,6 +219,8 @@ def _kind(value: JSON) -> str:
 
 def _unusable(error: jsonfile.JSONFileError, source: str) -> Diagnostic:
     """TN708 for a file that is not JSON (at its line and column, where known) or cannot be read."""
+    if isinstance(error, journal.JournalError):  # the message says where in the journal
+        return Diagnostic("TN708", error.message(source, "plan file"))
     if error.kind == "unreadable":
         return Diagnostic("TN708", f"cannot read plan file `{source}`: {error.detail}")
     span = Span(source, error.line, error.column, error.line, error.column + 1) if error.line is not None else None
@@ -232,8 +234,9 @@ def parse_plan(text: str | bytes, source: str) -> tuple[PlanFile | None, list[Di
 
 
 def read_plan(path: Path, source: str | None = None) -> tuple[PlanFile | None, list[Diagnostic]]:
-    """Read a plan or run file from disk; `source` is the name to report it by (default: `path`)."""
-    return _plan(lambda: jsonfile.read(path, MAX_PLAN_DEPTH), source or str(path))
+    """Read a plan or run file from disk (with the journal a killed run left beside it applied);
+    `source` is the name to report it by (default: `path`)."""
+    return _plan(lambda: journal.read(path, MAX_PLAN_DEPTH), source or str(path))
 
 
 def _plan(load: Callable[[], JSON], source: str) -> tuple[PlanFile | None, list[Diagnostic]]:
