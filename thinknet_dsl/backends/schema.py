@@ -11,44 +11,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from thinknet_dsl.backends.errors import BackendError
-from thinknet_dsl.diagnostics import did_you_mean
+from thinknet_dsl.backends.targets import Emitted, Job, target
 from thinknet_dsl.model import ir, patterns
+from thinknet_dsl.model.lookup import find_problem, find_task
 from thinknet_dsl.output import make_folder, write_file
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 
 _JSON_TYPES = {"text": "string", "int": "integer", "float": "number", "bool": "boolean"}
-
-
-class UnknownName(BackendError, KeyError):
-    """A task or problem name that the knowledge base does not declare."""
-
-    def __init__(self, message: str) -> None:
-        super().__init__(message)
-        self.message = message
-
-    def __str__(self) -> str:
-        return self.message
-
-
-def _lookup(what: str, name: str, table: dict):
-    if name in table:
-        return table[name]
-    hint = did_you_mean(name, table)
-    raise UnknownName(f"unknown {what} `{name}`" + (f"; {hint}" if hint else ""))
-
-
-def find_task(kb: ir.KnowledgeBase, name: str) -> ir.Task:
-    """The non-terminal task word `name`, or `UnknownName` with a suggestion."""
-    if name in kb.actions:
-        raise UnknownName(f"`{name}` is an action, not a task: only tasks are expanded by a planner")
-    return _lookup("task", name, kb.tasks)
-
-
-def find_problem(kb: ir.KnowledgeBase, name: str | None) -> ir.Problem | None:
-    """The problem `name` (None for None), or `UnknownName` with a suggestion."""
-    return None if name is None else _lookup("problem", name, kb.problems)
 
 
 def subtask_description(kb: ir.KnowledgeBase, subtask: ir.Subtask) -> str:
@@ -153,6 +123,11 @@ class ReplySchemas:
 def reply_schema(kb: ir.KnowledgeBase, task: str, problem: str | None = None) -> dict:
     """The JSON Schema of a reply expanding `task` (object parameters limited to `problem`'s objects)."""
     return ReplySchemas(kb, problem).schema(task)
+
+
+@target("schema", "the JSON Schema of each task's reply, for structured output")
+def schema_target(job: Job) -> Emitted:
+    return Emitted(emit_schemas(job.kb, job.out, job.problem))
 
 
 def emit_schemas(kb: ir.KnowledgeBase, out: Path, problem: str | None = None) -> list[Path]:

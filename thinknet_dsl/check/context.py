@@ -8,38 +8,25 @@ every rule a short loop and the whole check linear in the size of the knowledge 
 
 from __future__ import annotations
 
-import inspect
 import json
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Literal
 
-from thinknet_dsl.diagnostics import Diagnostic, did_you_mean
+from thinknet_dsl.diagnostics.rules import Rules
 from thinknet_dsl.model import ir, patterns
 from thinknet_dsl.model.calls import Binding, bind_arguments
+from thinknet_dsl.model.patterns import walk
+from thinknet_dsl.model.types import type_fits
+from thinknet_dsl.suggest import did_you_mean
 
-Rule = Callable[["Context"], Iterable[Diagnostic]]
-
-#: Every registered rule with the codes it emits, in registration order.
-RULES: list[tuple[tuple[str, ...], Rule]] = []
-#: The documentation of each code: its rule's docstring.
-RULE_DOCS: dict[str, str] = {}
+#: Every check rule with the codes it emits, in registration order (`@rule(CODE)` adds one).
+RULES: Rules[Context] = Rules()
+rule = RULES.rule
 
 SCALARS = frozenset({"text", "int", "float", "bool"})
 _SUGGESTED_INSTANCES = 100  # counted objects offered in "did you mean" per declaration
-
-
-def rule(*codes: str) -> Callable[[Rule], Rule]:
-    """Register a rule emitting `codes`; its docstring becomes their documentation."""
-
-    def register(function: Rule) -> Rule:
-        RULES.append((codes, function))
-        for code in codes:
-            RULE_DOCS[code] = inspect.cleandoc(function.__doc__ or "")
-        return function
-
-    return register
 
 
 # ----------------------------------------------------------------------------- scopes and types
@@ -92,55 +79,6 @@ def object_scope(problem: ir.Problem) -> Scope:
         else:
             counted.setdefault(decl.name, (decl.count, ref))
     return Scope(plain, counted)
-
-
-def _known_type(kb: ir.KnowledgeBase, ref: ir.TypeRef) -> bool:
-    return ref.name in ir.BUILTIN_TYPES or ref.name in kb.types
-
-
-def type_fits(kb: ir.KnowledgeBase, actual: ir.TypeRef, expected: ir.TypeRef) -> bool:
-    """Whether a value of type `actual` may be passed where `expected` is wanted.
-
-    `int` fits `float`, an object type fits its ancestors, lists fit item-wise. Undeclared
-    types fit anything: their declaration is reported once, not at every use.
-    """
-    if not (_known_type(kb, actual) and _known_type(kb, expected)):
-        return True
-    if actual.name in kb.types or expected.name in kb.types:
-        return actual.name in kb.types and expected.name in kb.types and kb.is_subtype(actual.name, expected.name)
-    if expected.name == "float":
-        return actual.name in ("int", "float")
-    if actual.name != expected.name:
-        return False
-    return actual.item is None or expected.item is None or type_fits(kb, actual.item, expected.item)
-
-
-def literal_fits(kb: ir.KnowledgeBase, value: ir.LiteralValue, expected: ir.TypeRef, names_objects: bool) -> bool:
-    """Whether a literal fits a type; with `names_objects`, a string may name an object."""
-    name = expected.name
-    if name == "text":
-        return isinstance(value, str)
-    if name == "bool":
-        return isinstance(value, bool)
-    if name in ("int", "float"):
-        numbers = (int,) if name == "int" else (int, float)
-        return isinstance(value, numbers) and not isinstance(value, bool)
-    if name == "list":
-        item = expected.item
-        return isinstance(value, list) and (
-            item is None or all(literal_fits(kb, v, item, names_objects) for v in value)
-        )
-    if name in kb.types:
-        return names_objects and isinstance(value, str)
-    return True
-
-
-def literal_kind(value: ir.LiteralValue) -> str:
-    if isinstance(value, bool):
-        return "bool"
-    if isinstance(value, (int, float)):
-        return type(value).__name__
-    return "a list" if isinstance(value, list) else "text"
 
 
 def show_literal(value: ir.LiteralValue) -> str:
@@ -201,20 +139,6 @@ class Compiled:
 
 def _call_site(call: ir.Call, callee: ir.TaskWord, scope: Scope, owner: str, in_problem: bool) -> CallSite:
     return CallSite(call, callee, bind_arguments(call.name, callee.params, call.args), scope, owner, in_problem)
-
-
-def walk(pattern: ir.Pattern) -> Iterator[ir.Pattern]:
-    """Every node of a pattern in source order, without recursion."""
-    stack = [pattern]
-    while stack:
-        node = stack.pop()
-        yield node
-        if isinstance(node, ir.Concat):
-            stack.extend(reversed(node.items))
-        elif isinstance(node, ir.Choice):
-            stack.extend(reversed(node.options))
-        elif isinstance(node, ir.Repeat):
-            stack.append(node.body)
 
 
 def span_of(*nodes: ir.Node | None) -> ir.Span | None:
@@ -332,7 +256,7 @@ class Context:
         """For each recursive task, the tasks of its cycle (its strongly connected component)."""
         graph = {name: [c for c in kids if c in self.kb.tasks] for name, kids in self.children.items()}
         found: dict[str, list[str]] = {}
-        for component in _components(graph):
+        for component in components(graph):
             if len(component) > 1 or component[0] in graph[component[0]]:
                 for name in component:
                     found[name] = component
@@ -388,7 +312,7 @@ class Context:
         return refs
 
 
-def _components(graph: Mapping[str, list[str]]) -> Iterator[list[str]]:
+def components(graph: Mapping[str, list[str]]) -> Iterator[list[str]]:
     """Strongly connected components (Tarjan's algorithm, iterative)."""
     index: dict[str, int] = {}
     low: dict[str, int] = {}

@@ -19,9 +19,10 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict
 
 from thinknet_dsl import collector, fileio
-from thinknet_dsl.diagnostics import CODES, Diagnostic, has_errors
+from thinknet_dsl.diagnostics import Diagnostic, has_errors
+from thinknet_dsl.diagnostics.codes import CODES
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.resolve import display_path, load
+from thinknet_dsl.syntax.load import display_path, load
 from thinknet_dsl.syntax.parse import grammar_text
 from thinknet_dsl.usercache import CacheFolder
 
@@ -143,11 +144,14 @@ def _store(folder: CacheFolder, names: tuple[str, str], hashes: dict[str, str], 
         pass  # a read-only or full disk costs speed, never correctness
 
 
-def compile_file(path: Path, cache_dir: Path | None = None, project: Path | None = None) -> Compilation:
+def compile_file(
+    path: str | os.PathLike[str], cache_dir: Path | None = None, project: Path | None = None
+) -> Compilation:
     """Parse, resolve and check `path` and its imports, read from the project rooted at `project`
     (default: `project.project_root(path)`); `cache_dir=None` disables caching."""
     from thinknet_dsl.check import check
 
+    path = Path(path)
     entry = (CacheFolder(cache_dir), _entry_names(path, project)) if cache_dir else None
     if entry and (hit := _lookup(*entry, path, project)):
         return hit
