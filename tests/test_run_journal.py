@@ -29,7 +29,8 @@ from thinknet_dsl.llm.replay import Replay
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime import Exchange, Failure, Limits, Run, RunFileError, TaskNode, create_llm, start_run
 from thinknet_dsl.runtime.expand import Status
-from thinknet_dsl.runtime.repair import FEEDBACK_START, expand_and_repair
+from thinknet_dsl.runtime.feedback import FEEDBACK_START
+from thinknet_dsl.runtime.repair import expand_and_repair
 from thinknet_dsl.runtime.runfile import RunFile, locate
 from thinknet_dsl.verify.plan import read_plan
 
