@@ -70,8 +70,8 @@ class DispatchStub(OpenAIStub):
         handler = super()._handler()
         return type("Handler", (handler,), {"disable_nagle_algorithm": False}) if self.nagle else handler
 
-    def _take(self, path: str, headers: dict[str, str], raw: bytes) -> tuple[Step, Any]:
-        step, body = super()._take(path, headers, raw)
+    def _take(self, path: str, query: str, headers: dict[str, str], raw: bytes) -> tuple[Step, Any]:
+        step, body = super()._take(path, query, headers, raw)
         with self._lock:
             texts = self.replies.get(_key(body["messages"])) if isinstance(body, dict) else None
             if not texts:
