@@ -23,20 +23,18 @@ from thinknet_dsl.cli import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE, given_project, 
 from thinknet_dsl.fileio import FileRefused, read_text
 from thinknet_dsl.output import write_file
 from thinknet_dsl.project import project_root, refusal
+from thinknet_dsl.syntax.files import Finder
 from thinknet_dsl.syntax.format import FormatError, format_source
 from thinknet_dsl.syntax.lines import lines_with_ends, split_lines
 
 STDIN = "-"
+_FILES = Finder(hidden_files=False, regular_only=True)
 
 
 def tnet_files(paths: tuple[Path, ...]) -> Iterator[Path]:
-    """The files named, and the `.tnet` files under the folders named (hidden folders skipped), sorted."""
-    for path in paths:
-        if path.is_dir():
-            found = (p for p in path.rglob("*.tnet") if p.is_file())
-            yield from sorted(p for p in found if not any(part.startswith(".") for part in p.relative_to(path).parts))
-        else:
-            yield path
+    """The files named, and the regular `.tnet` files under the folders named (hidden folders and
+    files skipped), sorted."""
+    return _FILES.named(paths)
 
 
 def unified_diff(before: str, after: str, name: str) -> str:

@@ -9,6 +9,7 @@ parses only the declarations that changed.
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -20,12 +21,14 @@ from thinknet_dsl.lsp.incremental import IncrementalParser
 from thinknet_dsl.lsp.index import ModuleIndex, World, index_module
 from thinknet_dsl.model import ir
 from thinknet_dsl.project import project_root, refusal
+from thinknet_dsl.syntax.files import Finder
 from thinknet_dsl.syntax.load import decode, display_path, load
 
 #: Open documents' texts by absolute path.
 Buffers = Mapping[Path, str]
 
-_SKIPPED_FOLDERS = {"node_modules", "__pycache__", "venv"}
+#: What the language server finds in the workspace folders: tool folders are skipped too.
+_WORKSPACE = Finder(skip=frozenset({"node_modules", "__pycache__", "venv"}))
 MAX_WORKSPACE_FILES = 2000
 
 
@@ -121,13 +124,7 @@ class Parses:
 
 
 def workspace_files(folders: list[Path]) -> list[Path]:
-    """The `.tnet` files under the workspace folders (hidden and tool folders skipped), at most
-    `MAX_WORKSPACE_FILES`."""
-    found: list[Path] = []
-    for folder in folders:
-        for current, subfolders, files in os.walk(folder):
-            subfolders[:] = sorted(d for d in subfolders if not d.startswith(".") and d not in _SKIPPED_FOLDERS)
-            found += [absolute(Path(current) / name) for name in sorted(files) if name.endswith(".tnet")]
-            if len(found) >= MAX_WORKSPACE_FILES:
-                return found[:MAX_WORKSPACE_FILES]
-    return found
+    """The `.tnet` files under the workspace folders (hidden and tool folders skipped), each folder's
+    sorted, at most `MAX_WORKSPACE_FILES`."""
+    found = (file for folder in folders for file in _WORKSPACE.under(absolute(folder)))
+    return list(itertools.islice(found, MAX_WORKSPACE_FILES))
