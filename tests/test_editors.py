@@ -25,6 +25,7 @@ from pygments.token import Comment, Error, Keyword, Name, Number, String
 
 from thinknet_dsl.syntax.comments import comments
 from thinknet_dsl.syntax.format import format_source
+from thinknet_dsl.syntax.keywords import DECLARATIONS
 from thinknet_dsl.syntax.parse import parse_text
 
 ROOT = Path(__file__).parent.parent
@@ -177,6 +178,26 @@ def test_the_sample_is_valid_and_with_the_examples_uses_every_keyword() -> None:
     assert used == keywords()
     assert {p.role for _, text in SOURCES for p in pieces(text)} >= set(TEXTMATE_SCOPES)
     assert {"model", "plan", "goal"} <= {p.text for p in pieces(SAMPLE) if p.role != "keyword"}
+
+
+def test_the_declaration_keywords_are_the_grammars_and_the_editors() -> None:
+    """`syntax.keywords.DECLARATIONS` (which the parser, formatter, lexer and completion use) is the
+    keyword that starts each alternative of the grammar's `_decl`, and the Vim and TextMate files
+    list the same."""
+    grammar = _lark()
+    first: dict[str, set[str]] = {}
+    for rule in grammar.rules:
+        terminal = next((s.name for s in rule.expansion if s.is_term), None)
+        if terminal is not None:
+            first.setdefault(rule.origin.name, set()).add(grammar.get_terminal(terminal).pattern.value)
+    declarations = [rule.expansion[0].name for rule in grammar.rules if rule.origin.name == "_decl"]
+    assert [first[name] for name in declarations] == [{keyword} for keyword in DECLARATIONS]
+    vim = re.search(r"^syn keyword tnetDeclaration (.*)$", (VIM / "syntax" / "tnet.vim").read_text("utf-8"), re.M)
+    assert vim is not None and tuple(vim[1].split()) == DECLARATIONS
+    textmate = (VSCODE / "syntaxes" / "tnet.tmLanguage.json").read_text(encoding="utf-8")
+    alternations = re.findall(r"\(\?:((?:\w+\|)+\w+)\)", textmate)
+    listing = [words for words in alternations if "domain" in words.split("|")]
+    assert listing and set(listing) == {"|".join(DECLARATIONS)}
 
 
 # ---------------------------------------------------------------- TextMate grammar (VS Code)

@@ -22,13 +22,13 @@ from pygments.token import (
     Whitespace,
 )
 
+from thinknet_dsl.syntax.keywords import DECLARATIONS
+
 __all__ = ["TnetLexer"]
 
 _ID = r"[A-Za-z_][A-Za-z0-9_]*"
-_DECLARATIONS = ("domain", "import", "type", "predicate", "action", "task", "manager", "planner", "robot")
-_DECLARATIONS += ("problem", "example", "test")
 _EXPECTATIONS = ("replay", "assert", "check", "solvable", "goal", "reached", "plan", "contains", "steps")
-_NOT_A_DECLARATION = rf"(?!(?:{'|'.join(_DECLARATIONS)})\b)"
+_NOT_A_DECLARATION = rf"(?!(?:{'|'.join(DECLARATIONS)})\b)"
 _CALL = rf"({_ID})(\s*)(\()"
 _NUMBER = (Whitespace, Number.Integer, Whitespace)
 

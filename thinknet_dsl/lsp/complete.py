@@ -16,23 +16,10 @@ from typing import Literal
 from thinknet_dsl.lsp.describe import describe, signature
 from thinknet_dsl.lsp.index import Kind, Symbol, World, problem_scope
 from thinknet_dsl.model import ir
+from thinknet_dsl.syntax.keywords import DECLARATION_LINE, DECLARATIONS
 
 CandidateKind = Kind | Literal["keyword"]
 
-DECLARATION_KEYWORDS = (
-    "domain",
-    "import",
-    "type",
-    "predicate",
-    "action",
-    "task",
-    "manager",
-    "planner",
-    "robot",
-    "problem",
-    "example",
-    "test",
-)
 STATEMENT_KEYWORDS: dict[str, tuple[str, ...]] = {
     "task": ("subtasks", "sequence", "until", "rule", "clarify"),
     "action": ("requires", "effect", "skill"),
@@ -46,7 +33,6 @@ STATEMENT_KEYWORDS: dict[str, tuple[str, ...]] = {
 #: Words after which a test's expectation takes names: `plan contains A B`, `expands T`.
 _EXPECTATION_WORDS = ("contains", "equals", "expands")
 
-DECLARATION_START = re.compile(rf"^(?:{'|'.join(DECLARATION_KEYWORDS)})\b", re.MULTILINE)
 _TOKEN = re.compile(
     r'(?P<string>"""[^"\\]*(?:(?:\\.|"(?!""))[^"\\]*)*(?:"""|\Z)|"[^"\\\n]*(?:\\.[^"\\\n]*)*(?:"|$))'
     r"|(?P<comment>//[^\n]*)"
@@ -116,7 +102,7 @@ def _unfinished(match: re.Match[str]) -> bool:
 
 def _scan(text: str) -> _Place | None:
     """The place at the end of `text`; None inside a string or a comment."""
-    starts = list(DECLARATION_START.finditer(text))
+    starts = list(DECLARATION_LINE.finditer(text))
     place = _Place()
     begin = starts[-1].start() if starts else len(text)
     tokens = list(_TOKEN.finditer(text, begin))
@@ -306,7 +292,7 @@ def _keywords(place: _Place, line_start: bool) -> list[Candidate]:
     if not line_start or place.call or place.previous[1] in (",", ":", "=", "(", "[", "|", "not", "for"):
         return []
     if place.decl is None or not place.stack:
-        return _plain(list(DECLARATION_KEYWORDS), "keyword")
+        return _plain(list(DECLARATIONS), "keyword")
     if place.braces == 1:
         return _plain(list(STATEMENT_KEYWORDS.get(place.decl, ())), "keyword")
     return []

@@ -32,13 +32,14 @@ from pygls.workspace import TextDocument
 
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import Severity
-from thinknet_dsl.lsp.complete import DECLARATION_START, Candidate, complete
+from thinknet_dsl.lsp.complete import Candidate, complete
 from thinknet_dsl.lsp.describe import describe, signature
 from thinknet_dsl.lsp.framing import Input, TnetProtocol, serve
 from thinknet_dsl.lsp.index import Occurrence, Symbol, World, name_span
 from thinknet_dsl.lsp.workspace import Parses, absolute, check_buffer, workspace_files
 from thinknet_dsl.model import ir
 from thinknet_dsl.syntax.format import FormatError, format_source
+from thinknet_dsl.syntax.keywords import DECLARATION_LINE
 from thinknet_dsl.syntax.lines import line_indexes, normalize, split_lines
 from thinknet_dsl.syntax.load import display_path
 
@@ -305,7 +306,7 @@ def _shown(document: TextDocument) -> str:
 def _extents(text: str) -> list[int]:
     """The 0-based lines where top-level declarations start, with the line count at the end."""
     text = normalize(text)
-    *starts, last = line_indexes(text, [*(m.start() for m in DECLARATION_START.finditer(text)), len(text)])
+    *starts, last = line_indexes(text, [*(m.start() for m in DECLARATION_LINE.finditer(text)), len(text)])
     return [*starts, last + 1]
 
 

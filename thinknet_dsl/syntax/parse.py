@@ -26,12 +26,10 @@ from thinknet_dsl import collector, limits
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
 from thinknet_dsl.project import printable, template_name_problem
+from thinknet_dsl.syntax.keywords import DECLARATION_LINE, NAMING
 from thinknet_dsl.syntax.lines import normalize
 
-_DECLARATION_LINE = re.compile(
-    r"^(?:domain|import|type|predicate|action|task|manager|planner|robot|problem|example|test)\b", re.MULTILINE
-)
-_DECLARING = re.compile(r"\b(?:type|predicate|action|task|planner|robot|problem|example|test)\s+(\w+)")
+_DECLARING = re.compile(rf"\b(?:{'|'.join(NAMING)})\s+(\w+)")
 _ESCAPE = re.compile(r"\\(u[0-9a-fA-F]{4}|.)", re.DOTALL)
 _ESCAPES = {"n": "\n", "t": "\t", "r": "\r", '"': '"', "\\": "\\", "0": "\0", "/": "/"}
 
@@ -701,7 +699,7 @@ def split_declarations(text: str) -> list[str]:
     `///` lines right above it); joined, the pieces give `text` back. Linear: each keyword looks
     back only over its own doc lines."""
     cuts = [0]
-    for match in _DECLARATION_LINE.finditer(text):
+    for match in DECLARATION_LINE.finditer(text):
         start = match.start()
         while start > cuts[-1]:
             above = text.rfind("\n", 0, start - 1) + 1

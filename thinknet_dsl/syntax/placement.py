@@ -25,13 +25,13 @@ import re
 from difflib import SequenceMatcher
 from typing import NamedTuple
 
+from thinknet_dsl.syntax.keywords import DECLARATIONS
 from thinknet_dsl.syntax.parse import string_value
 
 INDENT = "  "
 _CLOSERS = ("}", ")", "]")
 _DEPTH = {"{": 1, "(": 1, "[": 1, "}": -1, ")": -1, "]": -1}
-_DECLARATIONS = {"domain", "import", "type", "predicate", "action", "task", "manager", "planner", "robot"}
-_DECLARATIONS |= {"problem", "example", "test"}
+_DECLARATIONS = frozenset(DECLARATIONS)
 #: The most pairs of items `_aligned` gives `SequenceMatcher` (about 200 tokens a side).
 _MATCHER_WORK = 40_000
 _TOKENS = re.compile(
