@@ -327,17 +327,17 @@ def test_an_import_no_file_can_have_is_located(project: Path, name: str) -> None
 
 
 def test_the_language_server_reads_what_check_reads(hostile: Path, tmp_path: Path) -> None:
-    """Its diagnostics refuse the same imports at once; its world of names leaves them out."""
+    """Its diagnostics refuse the same imports at once; its symbol index leaves them out."""
     (hostile / "lib.tnet").symlink_to(secret_path(tmp_path, "secret.tnet"))
     imports = ["/dev/zero", "zero.tnet", "pipe.tnet", "big.tnet", "lib.tnet", "../outside/secret.tnet", "a\\0b"]
     root = kb(hostile, "\n".join(f'import "{name}"' for name in imports))
     start = time.monotonic()
     checked = check_buffer(root, {}, IncrementalParser())
-    world = Parses().world(root, {})
+    symbols = Parses().symbols(root, {})
     assert time.monotonic() - start < 5
     errors = [(d.code, d.span.line) for d in checked.diagnostics if d.is_error]
     assert errors == [("TN004", 2), ("TN004", 3), ("TN002", 4), ("TN002", 5), ("TN004", 6), ("TN004", 7), ("TN002", 8)]
-    assert sorted(Path(m).name for m in world.modules) == ["kb.tnet", "kit.tnet"]
+    assert sorted(Path(m).name for m in symbols.modules) == ["kb.tnet", "kit.tnet"]
     assert checked.files == {"kb.tnet", "kit.tnet"}
 
 

@@ -4,7 +4,7 @@ The text is often broken while it is typed, so the place is found by scanning to
 start of the enclosing declaration (a keyword at the start of a line), not from the parse: the
 statement the cursor is in (`subtasks`, `sequence`, `requires`, `init`, ...), the innermost
 bracket and the call it belongs to, and the token before the cursor. The names themselves come
-from the world of the document and its imports.
+from the symbol index of the document and its imports.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from thinknet_dsl.lsp.describe import describe, signature
-from thinknet_dsl.lsp.index import Kind, Symbol, World, problem_scope
+from thinknet_dsl.lsp.index import Kind, Symbol, SymbolIndex, problem_scope
 from thinknet_dsl.model import ir
 from thinknet_dsl.syntax.keywords import DECLARATION_LINE, DECLARATIONS
 
@@ -156,10 +156,10 @@ def _in_params(place: _Place) -> bool:
     return not place.body_opened and bool(place.stack) and place.stack[0].char == "("
 
 
-def _named(world: World, kind: Kind, keep: type | tuple[type, ...] = ir.Node) -> list[Candidate]:
+def _named(symbols: SymbolIndex, kind: Kind, keep: type | tuple[type, ...] = ir.Node) -> list[Candidate]:
     return [
-        Candidate(name, kind, signature(node), describe(Symbol(kind, name), node, world))
-        for name, node in world.declared(kind).items()
+        Candidate(name, kind, signature(node), describe(Symbol(kind, name), node, symbols))
+        for name, node in symbols.declared(kind).items()
         if isinstance(node, keep)
     ]
 
@@ -168,119 +168,119 @@ def _plain(names: list[str], kind: CandidateKind, detail: str = "") -> list[Cand
     return [Candidate(n, kind, detail) for n in dict.fromkeys(names)]
 
 
-def _types(world: World, builtins: bool) -> list[Candidate]:
-    found = _named(world, "type")
+def _types(symbols: SymbolIndex, builtins: bool) -> list[Candidate]:
+    found = _named(symbols, "type")
     if builtins:
         found += _plain(sorted(ir.BUILTIN_TYPES), "type", "built-in type")
     return found
 
 
-def _keyword_args(world: World, callee: str | None) -> list[Candidate]:
-    word = world.node(Symbol("word", callee)) if callee else None
+def _keyword_args(symbols: SymbolIndex, callee: str | None) -> list[Candidate]:
+    word = symbols.node(Symbol("word", callee)) if callee else None
     params = word.params if isinstance(word, (ir.Action, ir.Task)) else ()
     return [Candidate(f"{p.name} =", "param", signature(p), p.description, insert=f"{p.name} = ") for p in params]
 
 
-def _objects(world: World, problem: str | None) -> list[Candidate]:
+def _objects(symbols: SymbolIndex, problem: str | None) -> list[Candidate]:
     if problem is None:
         return []
-    declared = world.declared("object", problem_scope(problem))
+    declared = symbols.declared("object", problem_scope(problem))
     return [Candidate(name, "object", signature(n), getattr(n, "description", "")) for name, n in declared.items()]
 
 
-def _word_list(world: World, names: list[str]) -> list[Candidate]:
+def _word_list(symbols: SymbolIndex, names: list[str]) -> list[Candidate]:
     """The named task words (a task's subtasks), or every task word when none is listed."""
-    words = _named(world, "word")
+    words = _named(symbols, "word")
     if not names:
         return words
     by_name = {c.label: c for c in words}
     return [by_name.get(n, Candidate(n, "word")) for n in dict.fromkeys(names)]
 
 
-def _call_arguments(world: World, place: _Place, values: list[Candidate]) -> list[Candidate]:
+def _call_arguments(symbols: SymbolIndex, place: _Place, values: list[Candidate]) -> list[Candidate]:
     """Inside `Word(...)`: after `=` a value, else a keyword of the callee or a value."""
     if place.previous[1] == "=":
         return values
     if place.previous[1] in ("(", ","):
-        return _keyword_args(world, place.call.callee if place.call else None) + values
+        return _keyword_args(symbols, place.call.callee if place.call else None) + values
     return []
 
 
-def _in_task(world: World, place: _Place) -> list[Candidate]:
+def _in_task(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
     previous = place.previous[1]
     params = _plain([*place.params, ir.UNBOUND], "param")
     if place.statement == "subtasks" and place.call is None and previous in ("subtasks", ","):
-        return _named(world, "word")
+        return _named(symbols, "word")
     if place.statement == "sequence":
         if place.call and place.call.callee:
-            return _call_arguments(world, place, params)
-        return _word_list(world, place.subtasks)
+            return _call_arguments(symbols, place, params)
+        return _word_list(symbols, place.subtasks)
     if place.statement == "clarify" and previous == "clarify":
         return _plain(place.params, "param")
     return []
 
 
-def _in_action(world: World, place: _Place) -> list[Candidate]:
+def _in_action(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
     if place.call:
         return _plain(place.params, "param") if place.statement in ("requires", "effect", "skill") else []
     if place.statement in ("requires", "effect") and place.previous[1] in (place.statement, ",", "not"):
-        return _named(world, "predicate")
+        return _named(symbols, "predicate")
     return []
 
 
-def _in_problem(world: World, place: _Place) -> list[Candidate]:
+def _in_problem(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
     previous = place.previous[1]
     objects = _plain(place.objects, "object")
     if place.statement == "objects" and place.braces == 2 and previous == ":":
-        return _types(world, builtins=False)
+        return _types(symbols, builtins=False)
     if place.statement in ("init", "goal") and place.braces == 2:
         if place.call:
             return objects
-        return _named(world, "predicate") if previous in ("{", ",", "not") else []
+        return _named(symbols, "predicate") if previous in ("{", ",", "not") else []
     if place.statement == "task":
         if place.call:
-            return _call_arguments(world, place, objects)
-        return _named(world, "word", ir.Task) if previous == "task" else []
+            return _call_arguments(symbols, place, objects)
+        return _named(symbols, "word", ir.Task) if previous == "task" else []
     return []
 
 
-def _in_example(world: World, place: _Place) -> list[Candidate]:
+def _in_example(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
     if place.braces != 2:
         return []
     if place.statement == "input" and place.previous[1] in ("{", ","):
-        return _keyword_args(world, place.target)
+        return _keyword_args(symbols, place.target)
     if place.statement == "output":
         if place.call:
-            return _keyword_args(world, place.call.callee) if place.previous[1] in ("(", ",") else []
-        task = world.node(Symbol("word", place.target or ""))
-        return _word_list(world, [s.name for s in task.subtasks] if isinstance(task, ir.Task) else [])
+            return _keyword_args(symbols, place.call.callee) if place.previous[1] in ("(", ",") else []
+        task = symbols.node(Symbol("word", place.target or ""))
+        return _word_list(symbols, [s.name for s in task.subtasks] if isinstance(task, ir.Task) else [])
     return []
 
 
-def _in_test(world: World, place: _Place) -> list[Candidate]:
+def _in_test(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
     previous = place.previous[1]
     if place.statement == "problem" and previous == "problem":
-        return _named(world, "problem")
+        return _named(symbols, "problem")
     if place.statement == "expands" and previous == "expands":
-        return _named(world, "word", ir.Task)
+        return _named(symbols, "word", ir.Task)
     if place.statement in ("contains", "equals"):
         if place.call:
-            return _call_arguments(world, place, _objects(world, place.target))
-        return _named(world, "word", ir.Action)
+            return _call_arguments(symbols, place, _objects(symbols, place.target))
+        return _named(symbols, "word", ir.Action)
     return []
 
 
-def _in_header(world: World, place: _Place) -> list[Candidate]:
+def _in_header(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
     previous = place.previous
     typed = previous[1] == ":" or previous == ("list", "[")
     if place.decl in ("task", "action", "predicate") and _in_params(place) and typed:
-        return _types(world, builtins=True)
+        return _types(symbols, builtins=True)
     if place.decl == "type" and previous[1] == ":":
-        return _types(world, builtins=False)
+        return _types(symbols, builtins=False)
     if place.decl == "example" and previous[1] == "for":
-        return _named(world, "word", ir.Task)
+        return _named(symbols, "word", ir.Task)
     if place.decl == "manager" and not place.body_opened and previous[1] in ("manager", ","):
-        return _named(world, "word", ir.Task)
+        return _named(symbols, "word", ir.Task)
     return []
 
 
@@ -298,8 +298,8 @@ def _keywords(place: _Place, line_start: bool) -> list[Candidate]:
     return []
 
 
-def complete(text: str, offset: int, world: World) -> list[Candidate]:
-    """What may be written at code-point `offset` of `text`, a document of `world`."""
+def complete(text: str, offset: int, symbols: SymbolIndex) -> list[Candidate]:
+    """What may be written at code-point `offset` of `text`, a document whose names `symbols` holds."""
     before = text[:offset]
     partial = _PARTIAL.search(before)
     if partial:
@@ -311,10 +311,10 @@ def complete(text: str, offset: int, world: World) -> list[Candidate]:
     found: list[Candidate] = []
     if place.decl is not None and not place.closed:
         body = _BODIES.get(place.decl)
-        found = body(world, place) if body and place.body_opened else []
-        found = found or _in_header(world, place)
+        found = body(symbols, place) if body and place.body_opened else []
+        found = found or _in_header(symbols, place)
         if place.decl == "planner" and place.statement == "tasks" and place.previous[1] in ("tasks", ","):
-            found = _named(world, "word", ir.Task)
+            found = _named(symbols, "word", ir.Task)
         if place.decl == "robot" and place.statement == "can" and place.previous[1] in ("can", ","):
-            found = _named(world, "word", ir.Action)
+            found = _named(symbols, "word", ir.Action)
     return found + _keywords(place, line_start)

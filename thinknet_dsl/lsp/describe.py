@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from thinknet_dsl.lsp.index import Symbol, World
+from thinknet_dsl.lsp.index import Symbol, SymbolIndex
 from thinknet_dsl.model import ir
 from thinknet_dsl.syntax.format import format_pattern
 
@@ -42,10 +42,10 @@ def _first_line(text: str) -> str:
     return text.strip().split("\n", 1)[0]
 
 
-def _subtasks(task: ir.Task, world: World) -> list[str]:
+def _subtasks(task: ir.Task, symbols: SymbolIndex) -> list[str]:
     lines = []
     for subtask in task.subtasks:
-        callee = world.node(Symbol("word", subtask.name))
+        callee = symbols.node(Symbol("word", subtask.name))
         text = subtask.description or _first_line(getattr(callee, "doc", "") or "")
         lines.append(f"- `{subtask.name}`" + (f": {text}" if text else ""))
     return lines
@@ -55,7 +55,7 @@ def _atoms(atoms: tuple[ir.Atom, ...]) -> str:
     return ", ".join(str(a) for a in atoms)
 
 
-def describe(symbol: Symbol, node: ir.Node, world: World) -> str:
+def describe(symbol: Symbol, node: ir.Node, symbols: SymbolIndex) -> str:
     """Markdown for a declaration: its signature in a code block, then what it says about itself."""
     head = [signature(node)]
     parts: list[str] = []
@@ -79,7 +79,7 @@ def describe(symbol: Symbol, node: ir.Node, world: World) -> str:
         described = [f"- `{p.name}`: {p.description}" for p in node.params if p.description]
         parts.append("**Parameters**\n" + "\n".join(described) if described else "")
     if isinstance(node, ir.Task) and node.subtasks:
-        parts.append("**Subtasks**\n" + "\n".join(_subtasks(node, world)))
+        parts.append("**Subtasks**\n" + "\n".join(_subtasks(node, symbols)))
     if isinstance(node, (ir.Planner, ir.Manager)) and node.tasks:
         parts.append("**Tasks** " + ", ".join(f"`{r.name}`" for r in node.tasks))
     if isinstance(node, ir.Robot) and node.can:

@@ -1,8 +1,8 @@
 """Where each name is declared and used: the table hover, definition, references, rename and
 completion share.
 
-`index_module` lists the occurrences of one parsed file; a `World` joins the indexes of a root
-file and its imports and, as `merge` does, lets the first declaration of a name win. A symbol's
+`index_module` lists the occurrences of one parsed file; a `SymbolIndex` joins the indexes of a
+root file and its imports and, as `merge` does, lets the first declaration of a name win. A symbol's
 identity is its kind, its name and, for parameters and objects, the declaration they belong to.
 """
 
@@ -214,7 +214,7 @@ def index_module(module: ir.Module) -> ModuleIndex:
     return indexer.index
 
 
-class World:
+class SymbolIndex:
     """The indexes of a root file and the files it imports (imports first, as `load` merges them)."""
 
     def __init__(self, modules: list[ir.Module], indexes: list[ModuleIndex]) -> None:
@@ -239,7 +239,7 @@ class World:
         return found[1] if found else None
 
     def occurrences(self, symbol: Symbol) -> Iterator[Occurrence]:
-        """Every occurrence of `symbol` in the world's files, its declarations included."""
+        """Every occurrence of `symbol` in the index's files, its declarations included."""
         for index in self.indexes.values():
             yield from (o for o in index.occurrences if o.symbol == symbol)
 

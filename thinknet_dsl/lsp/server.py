@@ -35,7 +35,7 @@ from thinknet_dsl.diagnostics.codes import Severity
 from thinknet_dsl.lsp.complete import Candidate, complete
 from thinknet_dsl.lsp.describe import describe, signature
 from thinknet_dsl.lsp.framing import Input, TnetProtocol, serve
-from thinknet_dsl.lsp.index import Occurrence, Symbol, World, name_span
+from thinknet_dsl.lsp.index import Occurrence, Symbol, SymbolIndex, name_span
 from thinknet_dsl.lsp.workspace import Parses, absolute, check_buffer, workspace_files
 from thinknet_dsl.model import ir
 from thinknet_dsl.syntax.format import FormatError, format_source
@@ -179,13 +179,13 @@ class TnetServer(LanguageServer):
         point = self.workspace.position_codec.position_from_client_units(lines, copy)
         return document, point.line + 1, point.character + 1
 
-    def world(self, document: TextDocument) -> World:
-        return self.parses.world(absolute(document.path), self.buffers())
+    def symbols(self, document: TextDocument) -> SymbolIndex:
+        return self.parses.symbols(absolute(document.path), self.buffers())
 
-    def occurrence(self, uri: str, position: lsp.Position) -> tuple[World, Occurrence | None]:
+    def occurrence(self, uri: str, position: lsp.Position) -> tuple[SymbolIndex, Occurrence | None]:
         document, line, column = self.position(uri, position)
-        world = self.world(document)
-        return world, world.at(_shown(document), line, column)
+        symbols = self.symbols(document)
+        return symbols, symbols.at(_shown(document), line, column)
 
     # ------------------------------------------------------------------ diagnostics
 
@@ -278,23 +278,23 @@ class TnetServer(LanguageServer):
 
     # ------------------------------------------------------------------ cross-file search
 
-    def worlds(self) -> Iterable[World]:
-        """The worlds of every open document and every `.tnet` file of the workspace folders."""
+    def symbol_indexes(self) -> Iterable[SymbolIndex]:
+        """The symbol indexes of every open document and every `.tnet` file of the workspace folders."""
         folders = [Path(p) for f in self.workspace.folders.values() if (p := to_fs_path(f.uri))]
         if not folders and self.workspace.root_path:
             folders = [Path(self.workspace.root_path)]
         roots = dict.fromkeys([*self.buffers(), *workspace_files(folders)])
         buffers = self.buffers()
         for root in roots:
-            yield self.parses.world(root, buffers)
+            yield self.parses.symbols(root, buffers)
 
     def everywhere(self, symbol: Symbol, declaration: Occurrence) -> list[Occurrence]:
         """Every occurrence of `symbol` in a file whose knowledge base sees `declaration`."""
         found: dict[tuple, Occurrence] = {}
-        for world in self.worlds():
-            seen = world.definition(symbol)
+        for symbols in self.symbol_indexes():
+            seen = symbols.definition(symbol)
             if seen is not None and seen.span == declaration.span:
-                for occurrence in world.occurrences(symbol):
+                for occurrence in symbols.occurrences(symbol):
                     found.setdefault(tuple(occurrence.span), occurrence)
         return sorted(found.values(), key=lambda o: tuple(o.span))
 
@@ -388,26 +388,26 @@ def create_server() -> TnetServer:
     @server.feature(lsp.TEXT_DOCUMENT_HOVER)
     @_safe(lambda: None)
     def hover(params: lsp.HoverParams) -> lsp.Hover | None:
-        world, occurrence = server.occurrence(params.text_document.uri, params.position)
-        node = world.node(occurrence.symbol) if occurrence else None
+        symbols, occurrence = server.occurrence(params.text_document.uri, params.position)
+        node = symbols.node(occurrence.symbol) if occurrence else None
         if occurrence is None or node is None:
             return None
-        text = describe(occurrence.symbol, node, world)
+        text = describe(occurrence.symbol, node, symbols)
         lines = split_lines(server.document(params.text_document.uri).source)
         return lsp.Hover(lsp.MarkupContent(lsp.MarkupKind.Markdown, text), server.to_range(occurrence.span, lines))
 
     @server.feature(lsp.TEXT_DOCUMENT_DEFINITION)
     @_safe(lambda: None)
     def definition(params: lsp.DefinitionParams) -> lsp.Location | None:
-        world, occurrence = server.occurrence(params.text_document.uri, params.position)
-        declared = world.definition(occurrence.symbol) if occurrence else None
+        symbols, occurrence = server.occurrence(params.text_document.uri, params.position)
+        declared = symbols.definition(occurrence.symbol) if occurrence else None
         return server.location(declared.span) if declared else None
 
     @server.feature(lsp.TEXT_DOCUMENT_REFERENCES)
     @_safe(list)
     def references(params: lsp.ReferenceParams) -> list[lsp.Location]:
-        world, occurrence = server.occurrence(params.text_document.uri, params.position)
-        declared = world.definition(occurrence.symbol) if occurrence else None
+        symbols, occurrence = server.occurrence(params.text_document.uri, params.position)
+        declared = symbols.definition(occurrence.symbol) if occurrence else None
         if occurrence is None or declared is None:
             return []
         found = server.everywhere(occurrence.symbol, declared)
@@ -417,22 +417,22 @@ def create_server() -> TnetServer:
     @server.feature(lsp.TEXT_DOCUMENT_PREPARE_RENAME)
     @_safe(lambda: None)
     def prepare_rename(params: lsp.PrepareRenameParams) -> lsp.Range | None:
-        world, occurrence = server.occurrence(params.text_document.uri, params.position)
-        if occurrence is None or occurrence.symbol.kind not in RENAMEABLE or not world.definition(occurrence.symbol):
+        symbols, occurrence = server.occurrence(params.text_document.uri, params.position)
+        if occurrence is None or occurrence.symbol.kind not in RENAMEABLE or not symbols.definition(occurrence.symbol):
             return None
         return server.to_range(occurrence.span, split_lines(server.document(params.text_document.uri).source))
 
     @server.feature(lsp.TEXT_DOCUMENT_RENAME)
     @_safe(lambda: None)
     def rename(params: lsp.RenameParams) -> lsp.WorkspaceEdit | None:
-        world, occurrence = server.occurrence(params.text_document.uri, params.position)
-        declared = world.definition(occurrence.symbol) if occurrence else None
+        symbols, occurrence = server.occurrence(params.text_document.uri, params.position)
+        declared = symbols.definition(occurrence.symbol) if occurrence else None
         if occurrence is None or declared is None or occurrence.symbol.kind not in RENAMEABLE:
             raise JsonRpcInvalidParams("only a declared task word, type or predicate can be renamed here")
         new = params.new_name
         if not _NAME.fullmatch(new):
             raise JsonRpcInvalidParams(f"`{new}` is not a name: use letters, digits and `_`, not first a digit")
-        if world.definition(Symbol(occurrence.symbol.kind, new)):
+        if symbols.definition(Symbol(occurrence.symbol.kind, new)):
             raise JsonRpcInvalidParams(f"`{new}` is already declared")
         changes: dict[str, list[lsp.TextEdit]] = {}
         for found in server.everywhere(occurrence.symbol, declared):
@@ -446,14 +446,14 @@ def create_server() -> TnetServer:
         document, line, column = server.position(params.text_document.uri, params.position)
         text = normalize(document.source)
         offset = sum(len(row) + 1 for row in text.split("\n")[: line - 1]) + column - 1
-        candidates = complete(text, offset, server.world(document))
+        candidates = complete(text, offset, server.symbols(document))
         return lsp.CompletionList(is_incomplete=False, items=[_item(c) for c in candidates])
 
     @server.feature(lsp.TEXT_DOCUMENT_DOCUMENT_SYMBOL)
     @_safe(list)
     def document_symbols(params: lsp.DocumentSymbolParams) -> list[lsp.DocumentSymbol]:
         document = server.document(params.text_document.uri)
-        module = server.world(document).modules.get(_shown(document))
+        module = server.symbols(document).modules.get(_shown(document))
         if module is None:
             return []
         lines = split_lines(document.source)

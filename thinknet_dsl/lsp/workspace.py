@@ -1,9 +1,9 @@
-"""The knowledge bases behind open documents: diagnostics of a buffer, and its world of names.
+"""The knowledge bases behind open documents: diagnostics of a buffer, and the index of its names.
 
 Open documents are read from their (unsaved) buffers, every other file from disk, and only files
 of the document's project (`thinknet_dsl.project`), as `tnetc check` reads them. Diagnostics
 come from the compiler's own `load` and `check`, so they equal `tnetc check`'s; both they and
-the world of names parse through one `IncrementalParser`, so a check or a request after an edit
+the symbol index parse through one `IncrementalParser`, so a check or a request after an edit
 parses only the declarations that changed.
 """
 
@@ -18,7 +18,7 @@ from pathlib import Path
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.fileio import read_bytes
 from thinknet_dsl.lsp.incremental import IncrementalParser
-from thinknet_dsl.lsp.index import ModuleIndex, World, index_module
+from thinknet_dsl.lsp.index import ModuleIndex, SymbolIndex, index_module
 from thinknet_dsl.model import ir
 from thinknet_dsl.project import project_root, refusal
 from thinknet_dsl.syntax.files import Finder
@@ -97,7 +97,7 @@ class Parses:
             entry = self.entries[path] = _Parsed(text, module, index_module(module))
         return entry
 
-    def world(self, root: Path, buffers: Buffers) -> World:
+    def symbols(self, root: Path, buffers: Buffers) -> SymbolIndex:
         """The names of `root` and every file it imports, imports first (files `tnetc check` would
         not read left out)."""
         order: list[_Parsed] = []
@@ -120,7 +120,7 @@ class Parses:
             order.append(entry)
 
         visit(absolute(root))
-        return World([e.module for e in order], [e.index for e in order])
+        return SymbolIndex([e.module for e in order], [e.index for e in order])
 
 
 def workspace_files(folders: list[Path]) -> list[Path]:

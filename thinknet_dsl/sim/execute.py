@@ -23,7 +23,7 @@ import numpy as np
 from thinknet_dsl.model import ir
 from thinknet_dsl.sim.goals import GoalResult, evaluate, is_physical, measure
 from thinknet_dsl.sim.scene import Scene, build_scene
-from thinknet_dsl.sim.skills import SKILLS, Context, split
+from thinknet_dsl.sim.skills import SKILLS, SkillContext, split
 from thinknet_dsl.sim.state import Snapshot, restore, save
 from thinknet_dsl.sim.world import SkillError, World
 from thinknet_dsl.verify.execute import GroundAtom, Grounded, ground, ground_steps, show_atom
@@ -152,7 +152,7 @@ class Runner:
             known = ", ".join(f"`{s}`" for s in SKILLS)
             raise StepFailure(f"`{binding.name}` of `{action.name}` names no skill (the skills: {known})", binding.span)
         args = _arguments(binding, action, g.bound.values)
-        context = Context(self.world, robot or "hand")
+        context = SkillContext(self.world, robot or "hand")
         try:
             inspect.signature(skill.run).bind(context, *args)
         except TypeError:

@@ -1,9 +1,9 @@
 """The skills a plan's actions run, by the name in their skill binding (`arm.pick(part)` runs `pick`).
 
-A skill takes the robot's `Context` and the binding's arguments (object names, or the step's
-text and list values), acts on the world and returns a short note; it raises `SkillError` when
-it cannot do its job. Skills that move things need a gripper (`Skill.hand`); the robot is the
-binding's prefix (`arm` of `arm.pick`).
+A skill takes a `SkillContext` (the world and its robot) and the binding's arguments (object
+names, or the step's text and list values), acts on the world and returns a short note; it raises
+`SkillError` when it cannot do its job. Skills that move things need a gripper (`Skill.hand`); the
+robot is the binding's prefix (`arm` of `arm.pick`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ LOOP_TOLERANCE = (0.02, 15.0)  # m, degrees: a joint that closes a loop pulls it
 
 
 @dataclass
-class Context:
+class SkillContext:
     """What a skill acts on: the world and the robot that runs it."""
 
     world: World
@@ -76,24 +76,24 @@ def _where(world: World, name: str) -> str:
     return f"({pos[0]:.3f}, {pos[1]:.3f}, {pos[2]:.3f})"
 
 
-def locate(ctx: Context, *parts: object) -> str:
+def locate(ctx: SkillContext, *parts: object) -> str:
     """Find every object of the problem from the simulator's state: each on the table, at rest."""
     for name in ctx.world.scene.bodies:
         _where(ctx.world, name)
     return f"located {len(ctx.world.scene.bodies)} objects"
 
 
-def identify(ctx: Context, part: str) -> str:
+def identify(ctx: SkillContext, part: str) -> str:
     """Find one object: where it lies now."""
     return f"`{part}` at {_where(ctx.world, part)}"
 
 
-def classify(ctx: Context) -> str:
+def classify(ctx: SkillContext) -> str:
     """Recognise every object by kind (each one found where it lies)."""
     return locate(ctx).replace("located", "classified")
 
 
-def lay_out(ctx: Context, *parts: object) -> str:
+def lay_out(ctx: SkillContext, *parts: object) -> str:
     """The loose parts lie laid out on the work area from the start: check that each does."""
     world = ctx.world
     loose = [n for n in world.scene.bodies if n not in world.scene.products]
@@ -102,7 +102,7 @@ def lay_out(ctx: Context, *parts: object) -> str:
     return f"{len(loose)} parts laid out"
 
 
-def pick(ctx: Context, part: str) -> str:
+def pick(ctx: SkillContext, part: str) -> str:
     """Take `part` (with what is joined to it): over it, down onto its top, grasp, lift, back over the base."""
     gripper = ctx.gripper
     if gripper.held is not None:
@@ -119,7 +119,7 @@ def pick(ctx: Context, part: str) -> str:
     return f"holding `{part}`"
 
 
-def lift(ctx: Context, part: str, support: str) -> str:
+def lift(ctx: SkillContext, part: str, support: str) -> str:
     """Take `part` off the object it lies on (unstack): refused when it does not lie on `support`."""
     problem = resting_problem(ctx.world, part, support)
     if problem is not None:
@@ -139,7 +139,7 @@ def resting_problem(world: World, part: str, support: str) -> str | None:
     return None
 
 
-def _held_part(ctx: Context, part: str) -> Gripper:
+def _held_part(ctx: SkillContext, part: str) -> Gripper:
     """The gripper, checked to hold `part`."""
     gripper = ctx.gripper
     held = gripper.held
@@ -150,7 +150,7 @@ def _held_part(ctx: Context, part: str) -> Gripper:
     return gripper
 
 
-def place(ctx: Context, item: str, location: str) -> str:
+def place(ctx: SkillContext, item: str, location: str) -> str:
     """Put the held `item` down at its slot at `location` and let go of it."""
     world = ctx.world
     gripper = _held_part(ctx, item)
@@ -168,7 +168,7 @@ def place(ctx: Context, item: str, location: str) -> str:
     return f"`{item}` put at `{location}`"
 
 
-def wipe(ctx: Context, *area: object) -> str:
+def wipe(ctx: SkillContext, *area: object) -> str:
     """Sweep the free hand over the work area, a hand's height above the table."""
     gripper = ctx.gripper
     if gripper.held is not None:
@@ -180,7 +180,7 @@ def wipe(ctx: Context, *area: object) -> str:
     return "wiped"
 
 
-def _mount(ctx: Context, part: str, onto: str, slow: bool) -> str:
+def _mount(ctx: SkillContext, part: str, onto: str, slow: bool) -> str:
     world, gripper = ctx.world, _held_part(ctx, part)
     if (part, onto) not in world.scene.mounts:
         goal = [f"`{o}`" for p, o in world.scene.mounts if p == part]
@@ -222,17 +222,17 @@ def _check_free(world: World, carried: set[str], onto: str, shift: np.ndarray) -
                 raise SkillError(f"the place of `{name}` on `{onto}` is occupied by `{other}`")
 
 
-def attach(ctx: Context, part: str, onto: str, *how: object) -> str:
+def attach(ctx: SkillContext, part: str, onto: str, *how: object) -> str:
     """Put the held `part` at its mount on `onto` and join them; the gripper keeps holding it."""
     return _mount(ctx, part, onto, slow=False)
 
 
-def insert(ctx: Context, part: str, onto: str, *how: object) -> str:
+def insert(ctx: SkillContext, part: str, onto: str, *how: object) -> str:
     """Like `attach`, the last centimetre a slow guarded descent (a screw is driven the same way)."""
     return _mount(ctx, part, onto, slow=True)
 
 
-def check(ctx: Context, part: str, onto: str, *checkpoints: object) -> str:
+def check(ctx: SkillContext, part: str, onto: str, *checkpoints: object) -> str:
     """Let go of `part` (if the gripper holds it) and lift the gripper, then check its joint on `onto` physically."""
     world, gripper = ctx.world, ctx.gripper
     if gripper.held is not None and gripper.held in world.group(part):
@@ -245,7 +245,7 @@ def check(ctx: Context, part: str, onto: str, *checkpoints: object) -> str:
     return f"`{part}` on `{onto}` within {distance * 1000:.1f} mm"
 
 
-def inspect(ctx: Context, *checkpoints: object) -> str:
+def inspect(ctx: SkillContext, *checkpoints: object) -> str:
     """Check every joint made so far, and that nothing fell off the table."""
     world = ctx.world
     made = [key for key in world.scene.mounts if world.joined(*key)]
@@ -258,7 +258,7 @@ def inspect(ctx: Context, *checkpoints: object) -> str:
     return f"{len(made)} joints hold"
 
 
-def report(ctx: Context, *what: object) -> str:
+def report(ctx: SkillContext, *what: object) -> str:
     """Report completion (nothing physical)."""
     return "reported"
 
