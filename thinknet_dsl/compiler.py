@@ -18,7 +18,7 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict
 
-from thinknet_dsl import collector, fileio
+from thinknet_dsl import fileio, gcpause
 from thinknet_dsl.diagnostics import Diagnostic, has_errors
 from thinknet_dsl.diagnostics.codes import CODES
 from thinknet_dsl.model import ir
@@ -112,7 +112,7 @@ def _lookup(folder: CacheFolder, names: tuple[str, str], root: Path, project: Pa
     def read_ir() -> ir.KnowledgeBase:
         # Signed for these file hashes: an IR a run over other contents wrote meanwhile is a miss.
         payload = folder.read(names[1], context=_digest(head.hashes))
-        with collector.paused():
+        with gcpause.paused():
             if payload is not None:
                 with contextlib.suppress(ValueError):  # signed by this user, yet malformed: resolve anew
                     return ir.KnowledgeBase.model_validate_json(payload, strict=True)
@@ -126,7 +126,7 @@ def _ir_json(kb: ir.KnowledgeBase) -> bytes | None:
     serialisation fails at once there, where a union's serialiser would retry each member at
     each level, which takes exponential time."""
     try:
-        with collector.paused():
+        with gcpause.paused():
             return kb.model_dump_json(serialize_as_any=True).encode()
     except ValueError:
         return None
@@ -152,7 +152,7 @@ def compile_file(path: Path, cache_dir: Path | None = None, project: Path | None
     entry = (CacheFolder(cache_dir), _entry_names(path, project)) if cache_dir else None
     if entry and (hit := _lookup(*entry, path, project)):
         return hit
-    with collector.paused():
+    with gcpause.paused():
         resolution = load(path, project=project)
         read = display_path(path) in resolution.hashes
         diagnostics = resolution.diagnostics + (check(resolution.kb, resolution.broken_names) if read else [])

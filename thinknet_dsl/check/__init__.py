@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from thinknet_dsl import collector
+from thinknet_dsl import gcpause
 from thinknet_dsl.check import names, problems, tasks  # noqa: F401  (registers the rules)
 from thinknet_dsl.check.context import RULES, Context
 from thinknet_dsl.diagnostics import Diagnostic
@@ -25,5 +25,5 @@ def check(kb: ir.KnowledgeBase, broken_names: Iterable[str] = frozenset()) -> li
     over a large knowledge base would otherwise cost more than the checks themselves.
     """
     context = Context(kb, broken_names)
-    with collector.paused():
+    with gcpause.paused():
         return RULES.findings(context)

@@ -47,14 +47,14 @@ class Checked:
 
 def check_buffer(root: Path, buffers: Buffers, parser: IncrementalParser) -> Checked:
     """`tnetc check` of `root`, reading open documents from their buffers (and parsing with `parser`)."""
-    from thinknet_dsl import collector
+    from thinknet_dsl import gcpause
     from thinknet_dsl.check import check
 
     def read(path: Path) -> bytes:
         text = buffers.get(path)
         return text.encode("utf-8") if text is not None else read_bytes(path)
 
-    with collector.paused():
+    with gcpause.paused():
         resolution = load(root, read, parser.parse)
         diagnostics = resolution.diagnostics
         if display_path(root) in resolution.hashes:

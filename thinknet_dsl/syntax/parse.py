@@ -22,7 +22,7 @@ from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 from lark.parsers.lalr_parser_state import ParserState
 
-from thinknet_dsl import collector, limits
+from thinknet_dsl import gcpause, limits
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
 from thinknet_dsl.project import printable, template_name_problem
@@ -716,7 +716,7 @@ def parse_text(text: str, path: str = "<string>", first_line: int = 1) -> ParseR
     """Parse one file's text, or a piece of it that starts on line `first_line`. Never raises:
     problems come back as diagnostics."""
     text = normalize(text)
-    with _lock, collector.paused():
+    with _lock, gcpause.paused():
         _builder.path = path
         _bounds.tokens = 0
         try:
