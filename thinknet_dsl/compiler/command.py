@@ -33,9 +33,9 @@ def compiled(path: Path, cache_dir: Path | None, no_cache: bool, *, need_kb: boo
     `need_kb=False` (for `check`) leaves a cached IR unread: its diagnostics are all it needs."""
     import gc
 
-    from thinknet_dsl import collector
+    from thinknet_dsl import gcpause
 
-    with collector.paused():
+    with gcpause.paused():
         compilation = compile_file(path, cache_folder(cache_dir, no_cache), given_project())
         if need_kb:
             compilation.kb  # noqa: B018  (reads a cached IR now, while the collector is paused)

@@ -1,14 +1,15 @@
-"""The knowledge bases behind open documents: diagnostics of a buffer, and its world of names.
+"""The knowledge bases behind open documents: diagnostics of a buffer, and the index of its names.
 
 Open documents are read from their (unsaved) buffers, every other file from disk, and only files
 of the document's project (`thinknet_dsl.project`), as `tnetc check` reads them. Diagnostics
 come from the compiler's own `load` and `check`, so they equal `tnetc check`'s; both they and
-the world of names parse through one `IncrementalParser`, so a check or a request after an edit
+the symbol index parse through one `IncrementalParser`, so a check or a request after an edit
 parses only the declarations that changed.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -17,15 +18,17 @@ from pathlib import Path
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.fileio import read_bytes
 from thinknet_dsl.lsp.incremental import IncrementalParser
-from thinknet_dsl.lsp.index import ModuleIndex, World, index_module
+from thinknet_dsl.lsp.index import ModuleIndex, SymbolIndex, index_module
 from thinknet_dsl.model import ir
 from thinknet_dsl.project import project_root, refusal
+from thinknet_dsl.syntax.files import Finder
 from thinknet_dsl.syntax.load import decode, display_path, load
 
 #: Open documents' texts by absolute path.
 Buffers = Mapping[Path, str]
 
-_SKIPPED_FOLDERS = {"node_modules", "__pycache__", "venv"}
+#: What the language server finds in the workspace folders: tool folders are skipped too.
+_WORKSPACE = Finder(skip=frozenset({"node_modules", "__pycache__", "venv"}))
 MAX_WORKSPACE_FILES = 2000
 
 
@@ -44,14 +47,14 @@ class Checked:
 
 def check_buffer(root: Path, buffers: Buffers, parser: IncrementalParser) -> Checked:
     """`tnetc check` of `root`, reading open documents from their buffers (and parsing with `parser`)."""
-    from thinknet_dsl import collector
+    from thinknet_dsl import gcpause
     from thinknet_dsl.check import check
 
     def read(path: Path) -> bytes:
         text = buffers.get(path)
         return text.encode("utf-8") if text is not None else read_bytes(path)
 
-    with collector.paused():
+    with gcpause.paused():
         resolution = load(root, read, parser.parse)
         diagnostics = resolution.diagnostics
         if display_path(root) in resolution.hashes:
@@ -94,7 +97,7 @@ class Parses:
             entry = self.entries[path] = _Parsed(text, module, index_module(module))
         return entry
 
-    def world(self, root: Path, buffers: Buffers) -> World:
+    def symbols(self, root: Path, buffers: Buffers) -> SymbolIndex:
         """The names of `root` and every file it imports, imports first (files `tnetc check` would
         not read left out)."""
         order: list[_Parsed] = []
@@ -117,17 +120,11 @@ class Parses:
             order.append(entry)
 
         visit(absolute(root))
-        return World([e.module for e in order], [e.index for e in order])
+        return SymbolIndex([e.module for e in order], [e.index for e in order])
 
 
 def workspace_files(folders: list[Path]) -> list[Path]:
-    """The `.tnet` files under the workspace folders (hidden and tool folders skipped), at most
-    `MAX_WORKSPACE_FILES`."""
-    found: list[Path] = []
-    for folder in folders:
-        for current, subfolders, files in os.walk(folder):
-            subfolders[:] = sorted(d for d in subfolders if not d.startswith(".") and d not in _SKIPPED_FOLDERS)
-            found += [absolute(Path(current) / name) for name in sorted(files) if name.endswith(".tnet")]
-            if len(found) >= MAX_WORKSPACE_FILES:
-                return found[:MAX_WORKSPACE_FILES]
-    return found
+    """The `.tnet` files under the workspace folders (hidden and tool folders skipped), each folder's
+    sorted, at most `MAX_WORKSPACE_FILES`."""
+    found = (file for folder in folders for file in _WORKSPACE.under(absolute(folder)))
+    return list(itertools.islice(found, MAX_WORKSPACE_FILES))

@@ -13,7 +13,6 @@ import difflib
 import errno
 import os
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import click
@@ -24,19 +23,11 @@ from thinknet_dsl.lines import lines_with_ends, split_lines
 from thinknet_dsl.output import write_file
 from thinknet_dsl.project import project_root, refusal
 from thinknet_dsl.shell import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE, given_project, project_option
+from thinknet_dsl.syntax.files import Finder
 from thinknet_dsl.syntax.format import FormatError, format_source
 
 STDIN = "-"
-
-
-def tnet_files(paths: tuple[Path, ...]) -> Iterator[Path]:
-    """The files named, and the `.tnet` files under the folders named (hidden folders skipped), sorted."""
-    for path in paths:
-        if path.is_dir():
-            found = (p for p in path.rglob("*.tnet") if p.is_file())
-            yield from sorted(p for p in found if not any(part.startswith(".") for part in p.relative_to(path).parts))
-        else:
-            yield path
+_FILES = Finder(hidden_files=False, regular_only=True)
 
 
 def unified_diff(before: str, after: str, name: str) -> str:
@@ -107,7 +98,7 @@ def fmt(paths: tuple[Path, ...], check: bool, show_diff: bool) -> None:
             raise click.UsageError("`-` (standard input) cannot be combined with other paths")
         _stdin(check, show_diff)
     changed, unchanged, broken, unreadable = [], 0, 0, 0
-    for path in tnet_files(paths):
+    for path in _FILES.named(paths):
         try:
             text = _read(path)
             formatted = format_source(text, str(path))

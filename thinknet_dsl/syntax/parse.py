@@ -21,17 +21,15 @@ from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 from lark.parsers.lalr_parser_state import ParserState
 
-from thinknet_dsl import collector, limits
+from thinknet_dsl import gcpause, limits
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.lines import normalize
 from thinknet_dsl.model import ir
 from thinknet_dsl.project import printable, template_name_problem
 from thinknet_dsl.resources import data_folder
+from thinknet_dsl.syntax.keywords import DECLARATION_LINE, NAMING
 
-_DECLARATION_LINE = re.compile(
-    r"^(?:domain|import|type|predicate|action|task|manager|planner|robot|problem|example|test)\b", re.MULTILINE
-)
-_DECLARING = re.compile(r"\b(?:type|predicate|action|task|planner|robot|problem|example|test)\s+(\w+)")
+_DECLARING = re.compile(rf"\b(?:{'|'.join(NAMING)})\s+(\w+)")
 _ESCAPE = re.compile(r"\\(u[0-9a-fA-F]{4}|.)", re.DOTALL)
 _ESCAPES = {"n": "\n", "t": "\t", "r": "\r", '"': '"', "\\": "\\", "0": "\0", "/": "/"}
 
@@ -702,7 +700,7 @@ def split_declarations(text: str) -> list[str]:
     `///` lines right above it); joined, the pieces give `text` back. Linear: each keyword looks
     back only over its own doc lines."""
     cuts = [0]
-    for match in _DECLARATION_LINE.finditer(text):
+    for match in DECLARATION_LINE.finditer(text):
         start = match.start()
         while start > cuts[-1]:
             above = text.rfind("\n", 0, start - 1) + 1
@@ -719,7 +717,7 @@ def parse_text(text: str, path: str = "<string>", first_line: int = 1) -> ParseR
     """Parse one file's text, or a piece of it that starts on line `first_line`. Never raises:
     problems come back as diagnostics."""
     text = normalize(text)
-    with _lock, collector.paused():
+    with _lock, gcpause.paused():
         _builder.path = path
         _bounds.tokens = 0
         try:
