@@ -15,7 +15,7 @@ import pytest
 from conftest import need
 
 ROOT = Path(__file__).parent.parent
-PROJECT = ["pyproject.toml", "README.md", ".pre-commit-hooks.yaml", "thinknet_dsl", "examples"]
+PROJECT = ["pyproject.toml", "README.md", ".pre-commit-hooks.yaml", "thinknet_dsl", "grammar", "templates", "examples"]
 
 pytestmark = pytest.mark.extra("dev")  # pre-commit, and the PyYAML it brings
 
