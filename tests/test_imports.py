@@ -9,6 +9,7 @@ anything, and no module of the package imports names from it.
 from __future__ import annotations
 
 import ast
+import re
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
@@ -135,3 +136,43 @@ def test_no_cycle_between_modules() -> None:
 @pytest.mark.parametrize("module", sorted(m for m in MODULES if m != ROOT))
 def test_no_module_imports_the_front_door(module: str) -> None:
     assert ROOT not in IMPORTS[module], f"{module} imports names from thinknet_dsl/__init__.py"
+
+
+ARCHITECTURE = PACKAGE.parent / "docs" / "architecture.md"
+
+
+def _layers() -> list[set[str]]:
+    """The layers of docs/architecture.md's import rule, bottom first."""
+    text = ARCHITECTURE.read_text(encoding="utf-8")
+    block = text.split("## The import rule", 1)[1].split("```text\n", 1)[1].split("```", 1)[0]
+    return [set(line.split()) for line in reversed(block.strip().splitlines())]
+
+
+def test_every_part_is_on_one_layer_of_the_import_rule() -> None:
+    placed = [part for layer in _layers() for part in layer]
+    assert sorted(placed) == sorted({_part(m) for m in MODULES if m != ROOT})
+
+
+def test_imports_point_down_the_layers_of_the_import_rule() -> None:
+    layers = _layers()
+    level = {part: index for index, layer in enumerate(layers) for part in layer}
+    bottom = layers[0]
+    wrong = [
+        f"{module} -> {imported}"
+        for module, imports in IMPORTS.items()
+        if module != ROOT
+        for imported in sorted(imports)
+        if imported != ROOT
+        and _part(imported) != _part(module)
+        and level[_part(imported)] >= level[_part(module)]
+        and not (_part(module) in bottom and _part(imported) in bottom)
+    ]
+    assert not wrong, "imports that do not point down docs/architecture.md's layers:\n" + "\n".join(wrong)
+
+
+def test_the_recipes_name_files_that_exist() -> None:
+    text = ARCHITECTURE.read_text(encoding="utf-8")
+    named = set(re.findall(r"`((?:thinknet_dsl|tests|docs)/[\w/]+\.(?:py|md))`", text))
+    assert len(named) > 10
+    missing = [path for path in sorted(named) if "NAME" not in path and not (PACKAGE.parent / path).exists()]
+    assert missing == []
