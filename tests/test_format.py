@@ -10,7 +10,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from thinknet_dsl.backends.thinknet_kb import read_kb_json
+from thinknet_dsl.backends.thinknet_json import read_thinknet_json
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.compare import strip_spans
 from thinknet_dsl.syntax.comments import comments
@@ -709,7 +709,7 @@ def test_long_patterns_without_a_top_level_bar_stay_on_one_line() -> None:
 def test_reference_knowledge_base_layout() -> None:
     if not REFERENCE.exists():
         pytest.skip("the paper's knowledge base is not available")
-    module, diagnostics = read_kb_json(REFERENCE)
+    module, diagnostics = read_thinknet_json(REFERENCE)
     assert diagnostics == [] and module is not None
     text = assert_round_trip(module)
     assert "\ntask LOAD(\n  object: text " in text

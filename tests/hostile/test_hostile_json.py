@@ -22,7 +22,7 @@ from conftest import need_extra
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from thinknet_dsl.backends.thinknet_kb import read_kb_json
+from thinknet_dsl.backends.thinknet_json import read_thinknet_json
 from thinknet_dsl.cli import main
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.llm import LLMConfigError
@@ -433,7 +433,7 @@ def test_fuzz_knowledge_bases_import_or_give_diagnostics(scratch: Path) -> None:
     @FUZZ
     @given(inputs(KB_JSON))
     def check(data: bytes) -> None:
-        module, diagnostics = read_kb_json(write(scratch / "kb.json", data))
+        module, diagnostics = read_thinknet_json(write(scratch / "kb.json", data))
         assert all(d.code in {"TN001", "TN006", "TN007"} for d in diagnostics)
         if module is not None:
             format_module(module).encode("utf-8")  # what `tnetc import` writes

@@ -96,11 +96,11 @@ def compile_command(
 )
 def import_command(source: Path, out: Path) -> None:
     """Import a knowledge base in the Think_Net paper's JSON format and write it as .tnet."""
-    from thinknet_dsl.backends.thinknet_kb import read_kb_json
+    from thinknet_dsl.backends.thinknet_json import read_thinknet_json
     from thinknet_dsl.syntax.format import format_module
 
     check_outputs([out])
-    module, diagnostics = read_kb_json(source)
+    module, diagnostics = read_thinknet_json(source)
     echo_diagnostics(diagnostics)
     if module is None or has_errors(diagnostics):
         click.echo(f"Could not import `{source}`; nothing was written.", err=True)

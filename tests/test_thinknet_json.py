@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from thinknet_dsl.backends.thinknet_kb import export_kb, import_kb
+from thinknet_dsl.backends.thinknet_json import export_thinknet_json, import_thinknet_json
 from thinknet_dsl.diagnostics.codes import Severity
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.compare import strip_spans
@@ -34,7 +34,7 @@ def knowledge_base(module: ir.Module) -> ir.KnowledgeBase:
 
 
 def imported(data: object, path: str = "kb.json") -> ir.Module:
-    module, diagnostics = import_kb(data, path)
+    module, diagnostics = import_thinknet_json(data, path)
     assert diagnostics == []
     return module
 
@@ -124,7 +124,7 @@ def test_reference_subtasks_and_sequences(reference: dict[str, Any]) -> None:
 
 
 def test_reference_export_gives_the_file_back(reference: dict[str, Any]) -> None:
-    exported = export_kb(knowledge_base(imported(reference)))
+    exported = export_thinknet_json(knowledge_base(imported(reference)))
     assert kept(exported) == kept(reference)
     assert exported["ClassifyParts"]["rules"]["parameters_description"] is None
     assert exported["FinalCheck"]["rules"]["parameters_description"] == "checkPoints-需要检查的项目列表"
@@ -132,7 +132,7 @@ def test_reference_export_gives_the_file_back(reference: dict[str, Any]) -> None
 
 
 def test_reference_round_trip_through_source(reference: dict[str, Any]) -> None:
-    exported = export_kb(knowledge_base(through_source(imported(reference))))
+    exported = export_thinknet_json(knowledge_base(through_source(imported(reference))))
     assert kept(exported) == kept(reference)
     assert list(exported) == list(reference)
     assert list(exported["LOAD"]) == ["isFunc", "isPlanner", "rules", "parameters", "planner", "function"]
@@ -225,7 +225,7 @@ def test_own_knowledge_base_imports() -> None:
 
 
 def test_own_knowledge_base_round_trip() -> None:
-    exported = export_kb(knowledge_base(through_source(imported(TIDY))))
+    exported = export_thinknet_json(knowledge_base(through_source(imported(TIDY))))
     assert kept(exported) == kept(TIDY)
     assert exported["TidyRoom"]["rules"]["subtask_descriptions"] == TIDY["TidyRoom"]["rules"]["subtask_descriptions"]
     assert exported["TidyRoom"]["rules"]["parameters_description"] == "items-what lies around count-how many"
@@ -233,7 +233,7 @@ def test_own_knowledge_base_round_trip() -> None:
 
 
 def test_unknown_type_spellings_warn() -> None:
-    module, diagnostics = import_kb(ODD, "odd.json")
+    module, diagnostics = import_thinknet_json(ODD, "odd.json")
     assert [(d.code, d.level) for d in diagnostics] == [("TN006", Severity.WARNING)] * 2
     assert "`$.Measure.parameters[0].type`" in diagnostics[0].message
     assert "`Dict[str, float]`" in diagnostics[0].message
@@ -241,7 +241,7 @@ def test_unknown_type_spellings_warn() -> None:
     measure = declarations(module)["Measure"]
     assert [str(p.type) for p in measure.params] == ["text", "list[text]", "float"]
     assert measure.skill is None
-    exported = export_kb(knowledge_base(through_source(module)))["Measure"]
+    exported = export_thinknet_json(knowledge_base(through_source(module)))["Measure"]
     assert [p["type"] for p in exported["parameters"]] == ["str", "List[str]", "float"]
     assert exported["function"] is None
     assert exported["isPlanner"] is True
@@ -265,7 +265,7 @@ def test_export_from_source() -> None:
     planner others { tasks Fetch }
     """
     module = parse_text(source).module
-    exported = export_kb(knowledge_base(module))
+    exported = export_thinknet_json(knowledge_base(module))
     assert list(exported) == ["Build", "Fetch", "Join"]
     build = exported["Build"]
     assert [p["type"] for p in build["parameters"]] == ["str", "List[str]", "int"]
@@ -284,7 +284,7 @@ def test_export_of_general_patterns_lists_examples() -> None:
     from thinknet_dsl.model import patterns
 
     module = parse_text("domain d task T { subtasks A, B sequence A B? | B+ } action A {} action B {}").module
-    exported = export_kb(knowledge_base(module))
+    exported = export_thinknet_json(knowledge_base(module))
     task = declarations(module)["T"]
     assert exported["T"]["rules"]["possible_subtask_sequences"] == patterns.examples(task.sequences[0])
 
@@ -380,7 +380,7 @@ MALFORMED = [
 
 @pytest.mark.parametrize(("data", "path"), MALFORMED, ids=[path for _, path in MALFORMED])
 def test_malformed_input_is_reported_at_its_json_path(data: object, path: str) -> None:
-    module, diagnostics = import_kb(data, "kb.json")
+    module, diagnostics = import_thinknet_json(data, "kb.json")
     assert [d.code for d in diagnostics] == ["TN007"]
     assert f"`{path}`" in diagnostics[0].message
     assert diagnostics[0].is_error
@@ -389,13 +389,13 @@ def test_malformed_input_is_reported_at_its_json_path(data: object, path: str) -
 
 
 def test_good_words_survive_a_bad_one() -> None:
-    module, diagnostics = import_kb({**sample(), "C": []}, "kb.json")
+    module, diagnostics = import_thinknet_json({**sample(), "C": []}, "kb.json")
     assert len(diagnostics) == 1
     assert {"A", "B"} <= set(declarations(module))
 
 
 def test_a_task_with_a_function_warns() -> None:
-    module, diagnostics = import_kb(broken("A", "function", value="function_A"), "kb.json")
+    module, diagnostics = import_thinknet_json(broken("A", "function", value="function_A"), "kb.json")
     assert [(d.code, d.level) for d in diagnostics] == [("TN007", Severity.WARNING)]
     assert "`$.A.function`" in diagnostics[0].message
     assert isinstance(declarations(module)["A"], ir.Task)
@@ -418,19 +418,19 @@ SAMPLE_PATHS = paths(sample())[1:]
 
 @given(JSON)
 def test_any_json_document_gives_diagnostics_not_exceptions(value: object) -> None:
-    module, diagnostics = import_kb(value, "kb.json")
+    module, diagnostics = import_thinknet_json(value, "kb.json")
     assert isinstance(module.declarations[0], ir.Domain)
     assert all(d.code in {"TN006", "TN007"} for d in diagnostics)
 
 
 @given(st.sampled_from(SAMPLE_PATHS), JSON)
 def test_any_json_in_any_field_gives_diagnostics_not_exceptions(path: tuple[str | int, ...], value: object) -> None:
-    module, diagnostics = import_kb(broken(*path, value=value), "kb.json")
+    module, diagnostics = import_thinknet_json(broken(*path, value=value), "kb.json")
     assert isinstance(module, ir.Module)
     assert all(d.code in {"TN006", "TN007"} for d in diagnostics)
 
 
 @pytest.mark.parametrize(("stem", "name"), [("planner_LOAD", "planner_LOAD"), ("my kb-2", "my_kb_2"), ("3d", "_3d")])
 def test_domain_is_named_after_the_file(stem: str, name: str) -> None:
-    module, _ = import_kb({}, f"/some/dir/{stem}.json")
+    module, _ = import_thinknet_json({}, f"/some/dir/{stem}.json")
     assert module.declarations[0].name == name

@@ -63,13 +63,13 @@ MAX_WORDS = 10_000
 MAX_LIST_NESTING = 16
 
 
-def import_kb(data: object, path: str) -> tuple[ir.Module, list[Diagnostic]]:
+def import_thinknet_json(data: object, path: str) -> tuple[ir.Module, list[Diagnostic]]:
     """A `Module` for knowledge-base JSON `data` read from `path`, with what is wrong in it."""
     importer = _Importer(path)
     return importer.module(data), importer.diagnostics
 
 
-def read_kb_json(path: Path) -> tuple[ir.Module | None, list[Diagnostic]]:
+def read_thinknet_json(path: Path) -> tuple[ir.Module | None, list[Diagnostic]]:
     """Read and import a knowledge-base JSON file (the bounded way: `jsonfile.read`); a file that
     cannot be read, is not UTF-8 or not JSON, or exceeds a bound is a located diagnostic."""
     shown = display_path(path)
@@ -77,7 +77,7 @@ def read_kb_json(path: Path) -> tuple[ir.Module | None, list[Diagnostic]]:
         parsed = jsonfile.read(path)
     except jsonfile.JSONFileError as error:
         return None, [_unusable(error, shown)]
-    return import_kb(parsed, shown)
+    return import_thinknet_json(parsed, shown)
 
 
 def _unusable(error: jsonfile.JSONFileError, shown: str) -> Diagnostic:
@@ -96,13 +96,13 @@ def _unusable(error: jsonfile.JSONFileError, shown: str) -> Diagnostic:
 
 
 @target("thinknet-kb", "the knowledge base in the Think_Net paper's JSON format")
-def thinknet_kb_target(job: Job) -> Emitted:
+def thinknet_json_target(job: Job) -> Emitted:
     path = job.out / f"{job.kb.domain.name}.json"
-    write_file(path, json.dumps(export_kb(job.kb), indent=2, ensure_ascii=False) + "\n")
+    write_file(path, json.dumps(export_thinknet_json(job.kb), indent=2, ensure_ascii=False) + "\n")
     return Emitted([path])
 
 
-def export_kb(kb: ir.KnowledgeBase) -> dict[str, Any]:
+def export_thinknet_json(kb: ir.KnowledgeBase) -> dict[str, Any]:
     """The knowledge-base JSON of `kb`, task words in source order.
 
     Raises `BackendError` for a sequence pattern too large to list.
