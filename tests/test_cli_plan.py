@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 from openai_stub import OpenAIStub, reply
+from snippets import ROUTED
 
 from thinknet_dsl.cli import main
 
@@ -99,17 +100,6 @@ def test_the_plan_binds_every_step_to_a_capable_robot(run, tmp_path: Path) -> No
     assert robots["IdentifyPart"] == "camera" and robots["PlacePart"] == "arm"
     allocation = json.loads((tmp_path / "run.json").read_text(encoding="utf-8"))["allocation"]
     assert len(allocation) == 21 and all(step["robot"] in ("arm", "camera") for step in allocation)
-
-
-ROUTED = """
-predicate done
-action Act { effect done }
-task Sub { subtasks Act  sequence Act }
-task Top { subtasks Sub  sequence Sub }
-manager Top
-planner cheap { tasks Sub  model "small-model" }
-problem p { goal { done } }
-"""
 
 
 def test_a_planner_group_with_its_own_model_gets_its_nodes(run, tmp_path: Path) -> None:

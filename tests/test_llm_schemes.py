@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from snippets import ROUTED
 
 import thinknet_dsl.runtime  # noqa: F401  (registers the runtime's schemes: `offline`, `noisy`)
 from thinknet_dsl.cli import main
@@ -21,16 +22,6 @@ from thinknet_dsl.llm.schemes import SCHEMES
 
 ROOT = Path(__file__).parent.parent
 
-#: `Top` expands to `Sub`, `Sub` to the action `Act`; the planner group `cheap` names its own model for `Sub`.
-ROUTED = """
-predicate done
-action Act { effect done }
-task Sub { subtasks Act  sequence Act }
-task Top { subtasks Sub  sequence Sub }
-manager Top
-planner cheap { tasks Sub  model "small-model" }
-problem p { goal { done } }
-"""
 ANSWERS = {
     "Top": json.dumps({"subtask_sequence": [{"action": "Sub", "parameters": {}}]}),
     "Sub": json.dumps({"subtask_sequence": [{"action": "Act", "parameters": {}}]}),

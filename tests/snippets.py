@@ -1,0 +1,13 @@
+"""Small knowledge bases more than one test file plans with."""
+
+#: `Top` expands to `Sub`, `Sub` to the action `Act`; the planner group `cheap` names its own model
+#: for `Sub` (routing sends its nodes there).
+ROUTED = """
+predicate done
+action Act { effect done }
+task Sub { subtasks Act  sequence Act }
+task Top { subtasks Sub  sequence Sub }
+manager Top
+planner cheap { tasks Sub  model "small-model" }
+problem p { goal { done } }
+"""
