@@ -38,6 +38,7 @@ from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.llm import LLM, CachedLLM, OpenAIChat
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime import Run, create_llm, expand, start_run
+from thinknet_dsl.verify.problem import ProblemContext
 
 ROOT = Path(__file__).parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
@@ -140,11 +141,11 @@ def shape(run: Run) -> dict[str, Any]:
     }
 
 
-async def timed(kb: ir.KnowledgeBase, problem: str, llm: LLM) -> tuple[Run, float]:
-    run = start_run(kb, problem, llm.name)
+async def timed(context: ProblemContext, llm: LLM) -> tuple[Run, float]:
+    run = start_run(context, llm.name)
     started = time.perf_counter()
     try:
-        await expand(kb, run, llm)
+        await expand(context, run, llm)
     finally:
         await llm.aclose()
     return run, time.perf_counter() - started
@@ -171,7 +172,8 @@ def prompt_sizes(bodies: list[Any]) -> dict[str, Any]:
 async def bench(
     kb: ir.KnowledgeBase, problem: str, delay: float, concurrency: int | None, nagle: bool
 ) -> dict[str, Any]:
-    offline, offline_s = await timed(kb, problem, create_llm("offline", kb=kb, problem=problem))
+    context = ProblemContext.named(kb, problem)
+    offline, offline_s = await timed(context, create_llm("offline", context=context))
     if not offline.complete:
         raise SystemExit(f"the offline backend could not plan `{problem}`: {offline.stopped or 'a node failed'}")
     reference = shape(offline)
@@ -197,7 +199,7 @@ async def bench(
         ):
             stub.rewind()
             before = len(stub.stats()[0])
-            run, wall = await timed(kb, problem, llm())
+            run, wall = await timed(context, llm())
             bodies = stub.stats()[0][before:]
             tree = shape(run)
             ideal = tree["levels"] * delay

@@ -29,6 +29,7 @@ from thinknet_dsl.verify.crosscheck import cross_check
 from thinknet_dsl.verify.decompose import parse_sequence
 from thinknet_dsl.verify.execute import execute
 from thinknet_dsl.verify.plan import Step
+from thinknet_dsl.verify.problem import ProblemContext
 
 ROOT = Path(__file__).parent.parent
 
@@ -130,10 +131,11 @@ def timed(function, *args, **kwargs):
 
 def measure(case, steps: int, workdir: Path) -> dict[str, object]:
     path, name, kb, problem, plan = case(steps, workdir)
-    flat_s, execution = timed(execute, kb, problem, plan)
+    # each measured with a context of its own, so that each time includes the indexes it builds
+    flat_s, execution = timed(lambda: execute(ProblemContext(kb, problem), plan))
     assert execution.valid, [f.diagnostic.message for f in execution.findings]
-    up_s, cross = timed(cross_check, kb, problem, execution)
-    parse_s, found = timed(parse_sequence, kb, problem.start.name, plan, problem)
+    up_s, cross = timed(lambda: cross_check(ProblemContext(kb, problem), execution))
+    parse_s, found = timed(lambda: parse_sequence(ProblemContext(kb, problem), problem.start.name, plan))
     assert found.tree is not None
     plan_path = workdir / f"{path.stem}.plan.json"
     plan_path.write_text(json.dumps({"subtask_sequence": [s.as_json() for s in plan]}), encoding="utf-8")

@@ -19,6 +19,7 @@ from thinknet_dsl.model import ir
 from thinknet_dsl.model.calls import bind_arguments
 from thinknet_dsl.verify.decompose import DecompositionLimit, check_tree, explain_sequence, parse_sequence
 from thinknet_dsl.verify.plan import Node, Step, leaves
+from thinknet_dsl.verify.problem import ProblemContext
 
 TOY = """\
 domain toy "Moving things between places."
@@ -137,74 +138,76 @@ def tidy(kb: ir.KnowledgeBase) -> ir.Problem:
 
 def test_a_simple_sequence_gets_its_tree(toy: ir.KnowledgeBase) -> None:
     plan = steps("Look Take:box_1 Drop:box_1,home Take:box_2 Note:box_2 Drop:box_2,home")
-    tree = explain_sequence(toy, None, plan, tidy(toy))
-    assert tree is not None and tree.name == "Job" and tree.parameters == {"p": "home"}
-    assert [c.name for c in tree.children] == ["Look", "Move", "Move"]
+    tree = explain_sequence(ProblemContext(toy, tidy(toy)), None, plan)
+    assert tree is not None and tree.task == "Job" and tree.parameters == {"p": "home"}
+    assert [c.task for c in tree.children] == ["Look", "Move", "Move"]
     assert tree.children[2].parameters == {"t": "box_2", "p": "home"}
     assert leaves([tree], toy.tasks) == tuple(plan)
-    assert not check_tree(toy, [tree], tidy(toy))
+    assert not check_tree(ProblemContext(toy, tidy(toy)), [tree])
 
 
 def test_bindings_are_unified_along_the_tree(toy: ir.KnowledgeBase) -> None:
     wrong_thing = steps("Take:box_1 Drop:box_2,home")  # Move(t, p): Take(t) ... Drop(t, p)
-    found = parse_sequence(toy, "Job", wrong_thing, tidy(toy))
+    found = parse_sequence(ProblemContext(toy, tidy(toy)), "Job", wrong_thing)
     assert found.tree is None and found.fitted == 1 and "Drop" in found.expected
     assert found.expected["Drop"] == ("Move",)
     wrong_place = steps("Take:box_1 Drop:box_1,away")  # the problem's task line says Job(p = home)
-    assert explain_sequence(toy, None, wrong_place, tidy(toy)) is None
-    assert explain_sequence(toy, None, wrong_place, toy.problems["anywhere"]) is not None  # p is free there
+    assert explain_sequence(ProblemContext(toy, tidy(toy)), None, wrong_place) is None
+    assert (
+        explain_sequence(ProblemContext(toy, toy.problems["anywhere"]), None, wrong_place) is not None
+    )  # p is free there
     split = steps("Take:box_1 Drop:box_1,away Take:box_2 Drop:box_2,home")  # two places: no single Job(p)
-    assert explain_sequence(toy, None, split, toy.problems["anywhere"]) is None
+    assert explain_sequence(ProblemContext(toy, toy.problems["anywhere"]), None, split) is None
 
 
 def test_an_alias_unifies_with_its_object(toy: ir.KnowledgeBase) -> None:
     plan = steps("Take:box_1 Drop:box_1,far Take:box_2 Drop:box_2,away")
-    tree = explain_sequence(toy, "Job", plan, toy.problems["anywhere"])
+    tree = explain_sequence(ProblemContext(toy, toy.problems["anywhere"]), "Job", plan)
     assert tree is None  # `anywhere` gives `away` no alias
     problem = tidy(toy).model_copy(update={"start": None})
-    tree = explain_sequence(toy, "Job", plan, problem)
+    tree = explain_sequence(ProblemContext(toy, problem), "Job", plan)
     assert tree is not None and tree.parameters == {"p": "away"}
 
 
 def test_recursion_splits_the_job(toy: ir.KnowledgeBase) -> None:
     plan = steps("Look Take:box_1 Drop:box_1,home Look Take:box_2 Drop:box_2,home")  # two Looks: two Jobs
-    tree = explain_sequence(toy, None, plan, tidy(toy))
-    assert tree is not None and [c.name for c in tree.children] == ["Job", "Job"]
+    tree = explain_sequence(ProblemContext(toy, tidy(toy)), None, plan)
+    assert tree is not None and [c.task for c in tree.children] == ["Job", "Job"]
     assert all(c.parameters == {"p": "home"} for c in tree.children)
 
 
 def test_nullable_and_unit_cycles_terminate(toy: ir.KnowledgeBase) -> None:
-    empty = explain_sequence(toy, "Pause", [], tidy(toy))
-    assert empty is not None and empty.children == ()
-    looks = explain_sequence(toy, "Pause", steps("Look Look Look"), tidy(toy))
+    empty = explain_sequence(ProblemContext(toy, tidy(toy)), "Pause", [])
+    assert empty is not None and empty.children == []
+    looks = explain_sequence(ProblemContext(toy, tidy(toy)), "Pause", steps("Look Look Look"))
     assert looks is not None and leaves([looks], toy.tasks) == tuple(steps("Look Look Look"))
-    assert explain_sequence(toy, "Pause", steps("Take:box_1"), tidy(toy)) is None
-    assert explain_sequence(toy, None, [], tidy(toy)) is None  # Job needs a Move
+    assert explain_sequence(ProblemContext(toy, tidy(toy)), "Pause", steps("Take:box_1")) is None
+    assert explain_sequence(ProblemContext(toy, tidy(toy)), None, []) is None  # Job needs a Move
 
 
 def test_an_empty_expansion_appears_as_a_childless_task(toy: ir.KnowledgeBase) -> None:
-    move = explain_sequence(toy, "Move", steps("Take:box_1 Drop:box_1,home"), tidy(toy))
-    assert [c.name for c in move.children] == ["Take", "Drop"]
-    found = parse_sequence(toy, "Move", steps("Take:box_1 Drop:box_1,home"), tidy(toy))
+    move = explain_sequence(ProblemContext(toy, tidy(toy)), "Move", steps("Take:box_1 Drop:box_1,home"))
+    assert [c.task for c in move.children] == ["Take", "Drop"]
+    found = parse_sequence(ProblemContext(toy, tidy(toy)), "Move", steps("Take:box_1 Drop:box_1,home"))
     assert found.tree == move
 
 
 def test_the_work_is_capped(tmp_path: Path) -> None:
     kb = load(tmp_path, AMBIGUOUS)
     plan = [Step("X", {"t": "a"})] * 60
-    assert explain_sequence(kb, None, plan[:9], kb.problems["many"]) is not None
+    assert explain_sequence(ProblemContext(kb, kb.problems["many"]), None, plan[:9]) is not None
     with pytest.raises(DecompositionLimit, match="more than 2000 parser moves"):
-        parse_sequence(kb, "S", plan, kb.problems["many"], limit=2000)
+        parse_sequence(ProblemContext(kb, kb.problems["many"]), "S", plan, limit=2000)
 
 
 def test_recursion_and_ambiguity_stay_polynomial(tmp_path: Path, toy: ir.KnowledgeBase) -> None:
     kb = load(tmp_path, CHAIN)
     chain = [Step(name, {"t": "a"}) for name in "ABCD"]
-    small, large = (parse_sequence(kb, "Chain", chain * k, kb.problems["long"]) for k in (100, 200))
+    small, large = (parse_sequence(ProblemContext(kb, kb.problems["long"]), "Chain", chain * k) for k in (100, 200))
     assert small.tree is not None and large.tree is not None
     assert large.work <= 4.2 * small.work  # each level may end the plan: completions cascade, quadratic
     moves = [s for i in range(1, 4) for s in steps(f"Take:box_{i} Drop:box_{i},home")]
-    small, large = (parse_sequence(toy, "Job", moves * k, tidy(toy)) for k in (10, 20))
+    small, large = (parse_sequence(ProblemContext(toy, tidy(toy)), "Job", moves * k) for k in (10, 20))
     assert large.work <= 8.5 * small.work  # `Job(p) Job(p)` splits a run every way: cubic at worst
 
 
@@ -213,25 +216,34 @@ def test_recursion_and_ambiguity_stay_polynomial(tmp_path: Path, toy: ir.Knowled
 
 def test_tree_findings_name_the_node_path(toy: ir.KnowledgeBase) -> None:
     move = Node(
-        "Move", {"t": "box_1", "p": "home"}, (Node("Take", {"t": "box_1"}), Node("Drop", {"t": "box_2", "p": "home"}))
+        task="Move",
+        parameters={"t": "box_1", "p": "home"},
+        children=(
+            Node(task="Take", parameters={"t": "box_1"}),
+            Node(task="Drop", parameters={"t": "box_2", "p": "home"}),
+        ),
     )
-    root = Node("Job", {"p": "home"}, (Node("Look", {}), move))
-    (finding,) = check_tree(toy, [root], tidy(toy))
+    root = Node(task="Job", parameters={"p": "home"}, children=(Node(task="Look", parameters={}), move))
+    (finding,) = check_tree(ProblemContext(toy, tidy(toy)), [root])
     assert finding.diagnostic.code == "TN709" and finding.node == "Job/2:Move/2:Drop"
     assert finding.diagnostic.span == toy.tasks["Move"].sequences[0].items[2].span
 
 
 def test_tree_kinds_and_signatures(toy: ir.KnowledgeBase) -> None:
     bad = Node(
-        "Job",
-        {"p": "home", "q": 1},
-        (
-            Node("Look", {}, (Node("Look", {}),)),  # an action with children
-            Node("Move", {"t": "box_9", "p": "home"}, (Node("Take", {"t": "box_9"}), Node("Drop", {"t": "box_9"}))),
-            Node("Mvoe", {}),
+        task="Job",
+        parameters={"p": "home", "q": 1},
+        children=(
+            Node(task="Look", parameters={}, children=(Node(task="Look", parameters={}),)),  # an action with children
+            Node(
+                task="Move",
+                parameters={"t": "box_9", "p": "home"},
+                children=(Node(task="Take", parameters={"t": "box_9"}), Node(task="Drop", parameters={"t": "box_9"})),
+            ),
+            Node(task="Mvoe", parameters={}),
         ),
     )
-    found = {(f.diagnostic.code, f.node) for f in check_tree(toy, [bad], tidy(toy))}
+    found = {(f.diagnostic.code, f.node) for f in check_tree(ProblemContext(toy, tidy(toy)), [bad])}
     assert ("TN704", "Job") in found  # no parameter `q`
     assert ("TN706", "Job/1:Look") in found
     assert ("TN703", "Job/2:Move") in found and ("TN703", "Job/2:Move/1:Take") in found
@@ -242,18 +254,40 @@ def test_tree_kinds_and_signatures(toy: ir.KnowledgeBase) -> None:
 
 def test_a_childless_task_must_allow_the_empty_sequence(toy: ir.KnowledgeBase) -> None:
     move = Node(
-        "Move",
-        {"t": "box_1", "p": "home"},
-        (Node("Take", {"t": "box_1"}), Node("Pause", {}), Node("Drop", {"t": "box_1", "p": "home"})),
+        task="Move",
+        parameters={"t": "box_1", "p": "home"},
+        children=(
+            Node(task="Take", parameters={"t": "box_1"}),
+            Node(task="Pause", parameters={}),
+            Node(task="Drop", parameters={"t": "box_1", "p": "home"}),
+        ),
     )
-    assert check_tree(toy, [Node("Job", {"p": "home"}, (move,))], tidy(toy)) == []
-    (empty,) = check_tree(toy, [Node("Job", {"p": "home"}, (Node("Move", {"t": "box_1", "p": "home"}),))], tidy(toy))
+    assert (
+        check_tree(ProblemContext(toy, tidy(toy)), [Node(task="Job", parameters={"p": "home"}, children=(move,))]) == []
+    )
+    (empty,) = check_tree(
+        ProblemContext(toy, tidy(toy)),
+        [
+            Node(
+                task="Job",
+                parameters={"p": "home"},
+                children=(Node(task="Move", parameters={"t": "box_1", "p": "home"}),),
+            )
+        ],
+    )
     assert empty.diagnostic.code == "TN706" and "is empty" in empty.diagnostic.message
 
 
 def test_forest_roots_are_numbered(toy: ir.KnowledgeBase) -> None:
-    roots = [Node("Look", {}), Node("Move", {"t": "box_1", "p": "home"}, (Node("Take", {"t": "box_1"}),))]
-    (finding,) = check_tree(toy, roots, tidy(toy), forest=True)
+    roots = [
+        Node(task="Look", parameters={}),
+        Node(
+            task="Move",
+            parameters={"t": "box_1", "p": "home"},
+            children=(Node(task="Take", parameters={"t": "box_1"}),),
+        ),
+    ]
+    (finding,) = check_tree(ProblemContext(toy, tidy(toy)), roots, forest=True)
     assert finding.node == "2:Move" and finding.diagnostic.code == "TN706"
 
 
@@ -280,7 +314,7 @@ def _derive(draw: st.DrawFn, kb: ir.KnowledgeBase, problem: ir.Problem, name: st
     """A random decomposition of `name`; deep down, the first sequence and option (never recursive here)."""
     word = kb.word(name)
     if isinstance(word, ir.Action):
-        return Node(name, values)
+        return Node(task=name, parameters=values)
     shallow = depth >= MAX_DEPTH
     pattern = word.sequences[0] if shallow else draw(st.sampled_from(word.sequences))
     children = []
@@ -297,7 +331,7 @@ def _derive(draw: st.DrawFn, kb: ir.KnowledgeBase, problem: ir.Problem, name: st
                     fitting = [o for o, d in problem.instances().items() if kb.is_subtype(d.type.name, param.type.name)]
                     kid[param.name] = draw(st.sampled_from(fitting))
         children.append(_derive(draw, kb, problem, callee.name, kid, depth + 1))
-    return Node(name, values, tuple(children))
+    return Node(task=name, parameters=values, children=tuple(children))
 
 
 @st.composite
@@ -320,12 +354,12 @@ def test_generated_decompositions_parse_back(tmp_path_factory: pytest.TempPathFa
     kb = toy_kb(tmp_path_factory)
     problem = kb.problems["tidy"]
     tree = data.draw(decompositions(kb))
-    assert check_tree(kb, [tree], problem) == []  # the generator writes valid trees
+    assert check_tree(ProblemContext(kb, problem), [tree]) == []  # the generator writes valid trees
     flat = leaves([tree], kb.tasks)
-    found = explain_sequence(kb, None, flat, problem)
+    found = explain_sequence(ProblemContext(kb, problem), None, flat)
     assert found is not None
     assert leaves([found], kb.tasks) == flat
-    assert check_tree(kb, [found], problem) == []
+    assert check_tree(ProblemContext(kb, problem), [found]) == []
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -347,7 +381,7 @@ def test_any_tree_returned_for_a_mutated_sequence_is_valid(
         flat[index] = Step(
             flat[index].action, {**flat[index].parameters, key: data.draw(st.sampled_from(["box_1", "away"]))}
         )
-    found = explain_sequence(kb, None, flat, problem)
+    found = explain_sequence(ProblemContext(kb, problem), None, flat)
     if found is not None:
         assert leaves([found], kb.tasks) == tuple(flat)
-        assert check_tree(kb, [found], problem) == []
+        assert check_tree(ProblemContext(kb, problem), [found]) == []

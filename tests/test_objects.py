@@ -80,9 +80,10 @@ def test_unknown_names_stay_unknown(objects: Objects) -> None:
 
 def test_the_validator_quotes_the_count_and_notes_the_spelling() -> None:
     from thinknet_dsl.runtime.validate import ReplyValidator
+    from thinknet_dsl.verify.problem import ProblemContext
 
     kb = compile_file(Path(__file__).parent.parent / "examples" / "assembly.tnet").kb
-    validator = ReplyValidator(kb, kb.problems["solar_car"])
+    validator = ReplyValidator(ProblemContext(kb, kb.problems["solar_car"]))
 
     def check(part: str):
         reply = {
@@ -93,9 +94,11 @@ def test_the_validator_quotes_the_count_and_notes_the_spelling() -> None:
         return validator.validate("PlanAssembly", {"guide": "mount it"}, reply)
 
     beyond = check("bracket 5")
-    assert not beyond.ok and "has only 4 of them" in beyond.findings[0] and "`bracket_4`" in beyond.findings[0]
+    assert (
+        not beyond.ok and "has only 4 of them" in str(beyond.findings[0]) and "`bracket_4`" in str(beyond.findings[0])
+    )
     group = check("brackets")
-    assert not group.ok and "stands for 4 objects" in group.findings[0]
+    assert not group.ok and "stands for 4 objects" in str(group.findings[0])
     loose = check("Bracket 2")
     assert loose.ok and loose.children[0].parameters["part"] == "bracket_2"
-    assert loose.notes == ['step 1 `AssembleParts`: "Bracket 2" is taken as object `bracket_2`']
+    assert [str(n) for n in loose.notes] == ['step 1 `AssembleParts`: "Bracket 2" is taken as object `bracket_2`']

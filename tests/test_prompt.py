@@ -330,7 +330,9 @@ def test_every_shipped_template_uses_exactly_the_variables_supplied(kit):
     shipped = prompt.shipped_templates()
     assert {"task.j2", "manager.j2"} <= set(shipped)
     for name in shipped:
-        assert _undeclared(env, name)[0] <= prompt.template_variables(), name
+        assert _undeclared(env, name)[0] <= prompt.template_variables(name), name
+    for name, supplied in prompt.MESSAGE_TEMPLATES.items():  # the runtime's messages: each uses all it is given
+        assert name in shipped and _undeclared(env, name) == (set(supplied), []), name
     for entry in (prompt.TASK_TEMPLATE, prompt.MANAGER_TEMPLATE):
         used: set[str] = set()
         todo = [entry]

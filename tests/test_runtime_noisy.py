@@ -15,6 +15,7 @@ from thinknet_dsl.model import ir
 from thinknet_dsl.runtime import Run, create_llm, expand, start_run
 from thinknet_dsl.runtime.noisy import FAULTS, Noisy, Settings, parse_spec
 from thinknet_dsl.verify.objects import Objects
+from thinknet_dsl.verify.problem import ProblemContext
 
 ROOT = Path(__file__).parent.parent
 ASSEMBLY = ROOT / "examples" / "assembly.tnet"
@@ -192,8 +193,9 @@ def test_the_rate_and_the_seed_decide_deterministically(stack: ir.KnowledgeBase)
 
 def lamp_run(kb: ir.KnowledgeBase, spec: str) -> Run:
     async def go() -> Run:
-        llm = create_llm(spec, kb=kb, problem="desk_lamp")
-        return await expand(kb, start_run(kb, "desk_lamp", spec), llm)
+        context = ProblemContext.named(kb, "desk_lamp")
+        llm = create_llm(spec, context=context)
+        return await expand(context, start_run(context, spec), llm)
 
     return asyncio.run(go())
 

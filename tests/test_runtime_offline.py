@@ -13,8 +13,9 @@ from test_runtime_stub import SHOP
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.llm import LLMConfigError, LLMError, Message, Request, make_llm
 from thinknet_dsl.model import ir
-from thinknet_dsl.runtime import Limits, Run, TaskNode, create_llm, expand, start_run
-from thinknet_dsl.verify.plan import Node, PlanFile, Step
+from thinknet_dsl.runtime import Limits, Run, create_llm, expand, start_run
+from thinknet_dsl.verify.plan import PlanFile, Step
+from thinknet_dsl.verify.problem import ProblemContext
 from thinknet_dsl.verify.report import verify
 
 ROOT = Path(__file__).parent.parent
@@ -29,15 +30,13 @@ def assembly() -> ir.KnowledgeBase:
 
 
 def plan(kb: ir.KnowledgeBase, problem: str) -> Run:
+    context = ProblemContext.named(kb, problem)
+
     async def go() -> Run:
-        llm = create_llm("offline", kb=kb, problem=problem)
-        return await expand(kb, start_run(kb, problem, llm.name), llm)
+        llm = create_llm("offline", context=context)
+        return await expand(context, start_run(context, llm.name), llm)
 
     return asyncio.run(go())
-
-
-def as_node(node: TaskNode) -> Node:
-    return Node(node.task, node.parameters, tuple(as_node(c) for c in node.children))
 
 
 @pytest.fixture(scope="module")
@@ -65,10 +64,10 @@ def test_the_offline_leaves_pass_verify_and_decompose(assembly: ir.KnowledgeBase
     steps = tuple(Step(s["action"], s["parameters"]) for s in lamp.leaves())
     joints = {(s.parameters["part"], s.parameters["onto"]) for s in steps if s.action == "PlacePart"}
     assert joints == {("wire", "shade"), ("wire", "bulb"), ("wire", "cap"), ("weight", "cap")}
-    flat = verify(assembly, problem, PlanFile("offline", sequence=steps))
+    flat = verify(ProblemContext(assembly, problem), PlanFile("offline", sequence=steps))
     assert flat.valid, [f.diagnostic.message for f in flat.findings]
     assert flat.parse is not None and flat.parse.tree is not None
-    tree = verify(assembly, problem, PlanFile("offline", sequence=steps, roots=(as_node(lamp.tree[0]),)))
+    tree = verify(ProblemContext(assembly, problem), PlanFile("offline", sequence=steps, roots=(lamp.tree[0],)))
     assert tree.valid, [f.diagnostic.message for f in tree.findings]
 
 
@@ -85,7 +84,7 @@ def test_offline_plans_the_solar_car(assembly: ir.KnowledgeBase) -> None:
     run = plan(assembly, "solar_car")
     assert run.complete
     steps = tuple(Step(s["action"], s["parameters"]) for s in run.leaves())
-    report = verify(assembly, assembly.problems["solar_car"], PlanFile("offline", sequence=steps))
+    report = verify(ProblemContext(assembly, assembly.problems["solar_car"]), PlanFile("offline", sequence=steps))
     assert report.valid, [f.diagnostic.message for f in report.findings]
     # texts no plan determines are filled distinctly: no two nodes get the same prompt, as with a model
     prompts = [run.exchanges[node.exchanges[-1]].messages[0]["content"] for node, _, _ in run.walk() if node.exchanges]
@@ -102,7 +101,7 @@ def test_offline_falls_back_to_the_hierarchical_planner_for_the_dinner() -> None
     run = plan(kb, "after_dinner")
     assert run.complete
     steps = tuple(Step(s["action"], s["parameters"]) for s in run.leaves())
-    report = verify(kb, kb.problems["after_dinner"], PlanFile("offline", sequence=steps))
+    report = verify(ProblemContext(kb, kb.problems["after_dinner"]), PlanFile("offline", sequence=steps))
     assert report.valid, [f.diagnostic.message for f in report.findings]
 
 
@@ -111,38 +110,41 @@ def test_offline_needs_a_goal(tmp_path: Path) -> None:
     path.write_text(SHOP, encoding="utf-8")
     kb = compile_file(path).kb
     with pytest.raises(LLMConfigError, match="problem `bench` has no goal, so there is nothing to plan towards"):
-        create_llm("offline", kb=kb, problem="bench")
+        create_llm("offline", context=ProblemContext.named(kb, "bench"))
 
 
 @pytest.mark.extra("planners")
 def test_offline_answers_only_nodes_of_its_own_plan(assembly: ir.KnowledgeBase) -> None:
-    llm = create_llm("offline", kb=assembly, problem="desk_lamp")
+    llm = create_llm("offline", context=ProblemContext.named(assembly, "desk_lamp"))
     request = Request((Message("user", "plan something else"),), node="LOAD")
     with pytest.raises(LLMError, match="node `LOAD` is not in the symbolic decomposition"):
         asyncio.run(llm.complete(request))
 
 
 def test_the_factory_passes_other_specs_to_make_llm_and_keeps_its_errors(assembly: ir.KnowledgeBase) -> None:
-    llm = create_llm("openai:m", kb=assembly, problem="desk_lamp", base_url="http://127.0.0.1:9/v1")
+    context = ProblemContext.named(assembly, "desk_lamp")
+    llm = create_llm("openai:m", context=context, base_url="http://127.0.0.1:9/v1")
     assert llm.name == "openai:m"
     with pytest.raises(LLMConfigError, match="`offline` takes no option base_url"):
-        create_llm("offline", kb=assembly, problem="desk_lamp", base_url="http://x")
+        create_llm("offline", context=context, base_url="http://x")
     with pytest.raises(LLMConfigError, match="provided by the runtime"):
         make_llm("offline")
 
 
 @pytest.mark.extra("planners")
 def test_offline_with_a_tight_call_bound_stops_cleanly(assembly: ir.KnowledgeBase) -> None:
+    context = ProblemContext.named(assembly, "desk_lamp")
+
     async def go() -> Run:
-        llm = create_llm("offline", kb=assembly, problem="desk_lamp")
-        return await expand(assembly, start_run(assembly, "desk_lamp", llm.name), llm, limits=Limits(max_calls=2))
+        llm = create_llm("offline", context=context)
+        return await expand(context, start_run(context, llm.name), llm, limits=Limits(max_calls=2))
 
     run = asyncio.run(go())
     assert len(run.exchanges) == 2 and not run.complete
     assert run.stopped == ["the run reached its bound of 2 LLM calls (raise the call limit)"]
     failed = [(path, n.findings) for n, path, _ in run.walk() if n.status == "failed"]
     assert [path for path, _ in failed] == [f"LOAD/4:PlanAssembly/{i}:AssembleParts" for i in range(1, 5)]
-    assert failed[1][1] == [
+    assert [str(f) for f in failed[1][1]] == [
         "node `LOAD/4:PlanAssembly/2:AssembleParts` was not expanded: "
         "the run reached its bound of 2 LLM calls (raise the call limit)"
     ]

@@ -13,7 +13,8 @@ from openai_stub import OpenAIStub, fault, reply
 
 from thinknet_dsl.llm import OpenAIChat
 from thinknet_dsl.model import ir
-from thinknet_dsl.runtime import Limits, Run, RunFileError, create_llm, expand, start_run
+from thinknet_dsl.runtime import Limits, Remark, Run, RunFileError, create_llm, expand, start_run
+from thinknet_dsl.verify.problem import ProblemContext
 
 KEY = "sk-runtime-test-SECRET-42"
 
@@ -64,9 +65,10 @@ def shop(tmp_path_factory: pytest.TempPathFactory) -> ir.KnowledgeBase:
 
 def run_with(kb: ir.KnowledgeBase, stub: OpenAIStub, limits: Limits | None = None, run: Run | None = None) -> Run:
     async def go() -> Run:
-        llm = create_llm("openai:stub-model", kb=kb, problem="bench", base_url=stub.base_url, api_key=KEY, retries=0)
+        context = ProblemContext.named(kb, "bench")
+        llm = create_llm("openai:stub-model", context=context, base_url=stub.base_url, api_key=KEY, retries=0)
         try:
-            return await expand(kb, run or start_run(kb, "bench", llm.name), llm, limits=limits or Limits())
+            return await expand(context, run or start_run(context, llm.name), llm, limits=limits or Limits())
         finally:
             await llm.aclose()
 
@@ -79,19 +81,19 @@ def test_an_unknown_task_word_is_repaired_on_retry(shop: ir.KnowledgeBase) -> No
         run = run_with(shop, stub)
     assert run.complete and not run.stopped
     first, second = run.exchanges[0], run.exchanges[1]
-    assert not first.accepted and any("`Mountt` is not a possible subtask of `Build`" in f for f in first.findings)
-    assert "Mount" in first.findings[0]  # the suggestion
+    assert not first.accepted and any("`Mountt` is not a possible subtask of `Build`" in str(f) for f in first.findings)
+    assert "Mount" in str(first.findings[0])  # the suggestion
     # The repair conversation: the prompt, the bad reply as the assistant's turn, the findings quoted.
     assert [m["role"] for m in second.messages] == ["user", "assistant", "user"]
     assert second.messages[1]["content"] == bad
-    assert first.findings[0] in second.messages[2]["content"]
+    assert str(first.findings[0]) in second.messages[2]["content"]
     assert second.accepted
     build = run.tree[0]
     assert build.status == "expanded" and build.exchanges == [0, 1]
     assert build.format_ok is False  # the paper's fact is about the first reply
     mount = build.children[0]
     assert mount.parameters == {"p": "shade", "onto": "base"}  # the alias resolved to its object
-    assert any('"lamp shade" is taken as object `shade`' in note for note in build.findings)
+    assert any('"lamp shade" is taken as object `shade`' in str(note) for note in build.findings)
     assert run.leaves() == [
         {"action": "Pick", "parameters": {"p": "shade"}},
         {"action": "Place", "parameters": {"p": "shade", "onto": "base", "turns": 3}},  # null means the default
@@ -109,9 +111,9 @@ def test_an_ungrounded_object_fails_after_the_retries_with_located_findings(shop
     assert build.status == "failed" and not run.complete
     assert build.format_ok is True and build.parameters_ok is False
     assert build.findings and all(
-        f.startswith("node `Build` (after 3 attempts): step 1 `Mount`:") for f in build.findings
+        str(f).startswith("node `Build` (after 3 attempts): step 1 `Mount`:") for f in build.findings
     )
-    assert any("`lampshade_2`, which is no object of problem `bench`" in f for f in build.findings)
+    assert any("`lampshade_2`, which is no object of problem `bench`" in str(f) for f in build.findings)
     assert all(not e.accepted for e in run.exchanges)
 
 
@@ -120,7 +122,7 @@ def test_a_binding_that_disagrees_with_the_parent_is_refused(shop: ir.KnowledgeB
     with OpenAIStub([reply(MOUNT_ALIAS), reply(wrong)], default=reply(MOUNT_CHILDREN)) as stub:
         run = run_with(shop, stub)
     assert run.complete
-    finding = run.exchanges[1].findings
+    finding = [str(f) for f in run.exchanges[1].findings]
     assert finding == [
         "step 1 `Pick`: `p` is `base`, but the pattern of `Mount` binds it to the parent's `p`: use `shade`"
     ]
@@ -157,7 +159,7 @@ def test_endless_recursion_stops_at_the_depth_bound(shop: ir.KnowledgeBase) -> N
     assert run.stopped == ["the tree reached its depth bound of 3 (runaway recursion? raise it)"]
     deepest = [(n, path) for n, path, depth in run.walk() if depth == 3]
     assert [(n.status, path) for n, path in deepest] == [("failed", "Build/1:Build/1:Build/1:Build")]
-    assert deepest[0][0].findings[0].startswith("node `Build/1:Build/1:Build/1:Build` was not expanded: the tree")
+    assert str(deepest[0][0].findings[0]).startswith("node `Build/1:Build/1:Build/1:Build` was not expanded: the tree")
     assert not run.complete
 
 
@@ -165,7 +167,7 @@ def test_the_call_bound_stops_the_run_and_a_resumed_run_repeats_no_call(shop: ir
     with OpenAIStub([reply(MOUNT_ALIAS)]) as stub:
         run = run_with(shop, stub, Limits(max_calls=1))
     assert run.stopped == ["the run reached its bound of 1 LLM calls (raise the call limit)"]
-    assert run.tree[0].children[0].findings == [
+    assert [str(f) for f in run.tree[0].children[0].findings] == [
         "node `Build/1:Mount` was not expanded: the run reached its bound of 1 LLM calls (raise the call limit)"
     ]
     assert run.reopen() == 1 and run.tree[0].children[0].status == "pending" and not run.stopped
@@ -203,8 +205,9 @@ def test_a_run_file_replays_to_the_same_tree_without_a_server(shop: ir.Knowledge
     recorded.save(path)
 
     async def go() -> Run:
-        llm = create_llm(f"replay:{path}", kb=shop, problem="bench")
-        return await expand(shop, start_run(shop, "bench", llm.name), llm)
+        context = ProblemContext.named(shop, "bench")
+        llm = create_llm(f"replay:{path}", context=context)
+        return await expand(context, start_run(context, llm.name), llm)
 
     replayed = asyncio.run(go())
     assert replayed.tree == recorded.tree
@@ -222,17 +225,68 @@ def test_a_broken_run_file_is_a_located_error(tmp_path: Path) -> None:
 
 
 def test_a_run_of_another_knowledge_base_is_refused(shop: ir.KnowledgeBase) -> None:
-    run = start_run(shop, "bench", "openai:x").model_copy(update={"kb_hash": "0" * 64})
+    context = ProblemContext.named(shop, "bench")
+    run = start_run(context, "openai:x").model_copy(update={"kb_hash": "0" * 64})
     llm = OpenAIChat("x", base_url="http://127.0.0.1:9/v1")
     with pytest.raises(RunFileError, match="another knowledge base"):
-        asyncio.run(expand(shop, run, llm))
+        asyncio.run(expand(context, run, llm))
 
 
 def test_a_server_error_fails_the_node_and_is_recorded(shop: ir.KnowledgeBase) -> None:
     with OpenAIStub([fault(500, '{"error": {"message": "boom"}}')]) as stub:
         run = run_with(shop, stub)
     build = run.tree[0]
-    assert build.status == "failed" and build.findings[0].startswith("node `Build`: the LLM call failed:")
+    assert build.status == "failed" and str(build.findings[0]).startswith("node `Build`: the LLM call failed:")
     assert not run.exchanges and len(run.failures) == 1
     assert "500" in run.failures[0].error and run.failures[0].node == "Build"
     assert run.failures[0].messages[0]["role"] == "user"
+
+
+def test_a_failed_nodes_findings_keep_their_code_and_span_through_the_run_file(
+    shop: ir.KnowledgeBase, tmp_path: Path
+) -> None:
+    bad = seq(("Mount", {"p": "lampshade_2", "onto": "base"}))
+    with OpenAIStub(default=reply(bad)) as stub:
+        run = run_with(shop, stub, Limits(retries=0))
+    path = tmp_path / "run.json"
+    run.save(path)
+    build = Run.load(path).tree[0]
+    (unknown,) = build.findings
+    param = shop.tasks["Mount"].params[0]  # `p: part`, where the object is checked
+    assert unknown.code == "TN703" and unknown.span == param.span and unknown.help == "did you mean `lamp shade`?"
+    assert unknown.message == (
+        "node `Build` (after 1 attempts): step 1 `Mount`: "
+        "`p` names `lampshade_2`, which is no object of problem `bench`"
+    )
+    saved = json.loads(path.read_text(encoding="utf-8"))["tree"][0]["findings"][0]
+    assert (
+        saved["code"] == "TN703"
+        and saved["span"]["line"] == param.span.line
+        and saved["span"]["file"] == param.span.file
+    )
+    assert (saved["help"], saved["message"]) == (unknown.help, unknown.message)
+    exchange = run.exchanges[0]
+    assert [(f.code, f.span) for f in exchange.findings] == [("TN703", param.span)]
+
+
+def test_a_run_file_of_plain_string_findings_still_loads(shop: ir.KnowledgeBase, tmp_path: Path) -> None:
+    with OpenAIStub(default=reply(seq(("Mountt", {})))) as stub:
+        run = run_with(shop, stub, Limits(retries=0))
+    data = json.loads(run.text())
+    data["tree"][0]["findings"] = ["node `Build`: an old finding (its help)"]
+    data["tree"][0]["feedback"] = ["goal `g` is not reached"]
+    data["exchanges"][0]["findings"] = ["step 1: `Mountt` is not a possible subtask"]
+    data["repairs"] = [{"round": 1, "node": "Build", "findings": ["goal `g` is not reached"]}]
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(data), encoding="utf-8")
+    old = Run.load(path)
+    assert old.tree[0].findings == [Remark(message="node `Build`: an old finding (its help)")]
+    assert old.tree[0].findings[0].code is None and str(old.tree[0].findings[0]) == data["tree"][0]["findings"][0]
+    assert (
+        [str(f) for f in old.tree[0].feedback]
+        == [str(f) for f in old.repairs[0].findings]
+        == ["goal `g` is not reached"]
+    )
+    assert str(old.exchanges[0].findings[0]) == "step 1: `Mountt` is not a possible subtask"
+    old.save(path)  # and saves in the new shape
+    assert json.loads(path.read_text(encoding="utf-8"))["tree"][0]["findings"][0]["code"] is None

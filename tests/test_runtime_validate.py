@@ -11,6 +11,7 @@ from test_runtime_stub import MOUNT_CHILDREN, SHOP, seq
 
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime import Limits, ReplyValidator, Run, create_llm, expand, start_run
+from thinknet_dsl.verify.problem import ProblemContext
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +21,7 @@ def shop(tmp_path_factory: pytest.TempPathFactory) -> ir.KnowledgeBase:
 
 @pytest.fixture(scope="module")
 def validator(shop: ir.KnowledgeBase) -> ReplyValidator:
-    return ReplyValidator(shop, shop.problems["bench"])
+    return ReplyValidator(ProblemContext(shop, shop.problems["bench"]))
 
 
 def steps(*items: tuple[str, dict]) -> dict:
@@ -49,12 +50,12 @@ def test_a_valid_reply_gives_its_children(validator: ReplyValidator) -> None:
 )
 def test_a_wrong_shape_is_a_format_error(validator: ReplyValidator, value: object, message: str) -> None:
     found = validator.validate("Mount", MOUNT, value)
-    assert found.findings == [message] and not found.format_ok and not found.children
+    assert [str(f) for f in found.findings] == [message] and not found.format_ok and not found.children
 
 
 def test_a_sequence_outside_the_patterns_quotes_the_automaton(validator: ReplyValidator) -> None:
     found = validator.validate("Mount", MOUNT, steps(("Place", MOUNT), ("Pick", {"p": "shade"})))
-    assert found.findings == [
+    assert [str(f) for f in found.findings] == [
         "the sequence does not fit a pattern of `Mount`: step 1 `Place` cannot start the sequence; expected `Pick`"
     ]
     assert not found.format_ok and found.parameters_ok
@@ -64,14 +65,14 @@ def test_parameter_errors_are_named_per_step(validator: ReplyValidator) -> None:
     reply = steps(("Pick", {"p": "shade", "q": 1}), ("Place", {"p": "shade", "onto": None, "turns": "three"}))
     found = validator.validate("Mount", MOUNT, reply)
     assert found.format_ok and not found.parameters_ok
-    assert found.findings == [
+    assert [str(f) for f in found.findings] == [
         "step 1 `Pick`: `Pick` has no parameter `q` (its parameters: `p`)",
         "step 2 `Place`: `onto` is null, but it has no default: give a value",
         "step 2 `Place`: `turns` expects `int`, found three",
     ]
     assert (found.steps, found.steps_ok) == (2, 0)
     missing = validator.validate("Mount", MOUNT, steps(("Pick", {}), ("Place", MOUNT)))
-    assert missing.findings == ["step 1 `Pick`: required parameter `p` is missing"]
+    assert [str(f) for f in missing.findings] == ["step 1 `Pick`: required parameter `p` is missing"]
     assert (missing.steps, missing.steps_ok) == (2, 1)
 
 
@@ -79,7 +80,7 @@ def test_an_object_of_another_node_breaks_the_parents_binding(validator: ReplyVa
     found = validator.validate(
         "Mount", MOUNT, steps(("Pick", {"p": "shade"}), ("Place", {"p": "shade", "onto": "arm"}))
     )
-    assert found.findings == [
+    assert [str(f) for f in found.findings] == [
         "step 2 `Place`: `onto` is `arm`, but the pattern of `Mount` binds it to the parent's `onto`: use `base`"
     ]
     assert (found.steps, found.steps_ok) == (2, 1)  # a binding broken is a parameter error of its step
@@ -90,16 +91,19 @@ def test_garbage_and_wrong_types_from_the_server_fail_the_node(shop: ir.Knowledg
     with OpenAIStub(script) as stub:
 
         async def go() -> Run:
-            llm = create_llm("openai:m", kb=shop, problem="bench", base_url=stub.base_url, retries=0)
+            context = ProblemContext.named(shop, "bench")
+            llm = create_llm("openai:m", context=context, base_url=stub.base_url, retries=0)
             try:
-                return await expand(shop, start_run(shop, "bench", llm.name), llm, limits=Limits(retries=1))
+                return await expand(context, start_run(context, llm.name), llm, limits=Limits(retries=1))
             finally:
                 await llm.aclose()
 
         run = asyncio.run(go())
     first, second = run.exchanges
-    assert first.findings == ["the reply holds no JSON object or array: 'I cannot help with that.'"]
-    assert any(f.startswith("step 1 `Mount`: `p` expects an object of type `part`, found 7") for f in second.findings)
+    assert [str(f) for f in first.findings] == ["the reply holds no JSON object or array: 'I cannot help with that.'"]
+    assert any(
+        str(f).startswith("step 1 `Mount`: `p` expects an object of type `part`, found 7") for f in second.findings
+    )
     assert run.tree[0].status == "failed" and run.tree[0].format_ok is False
 
 
@@ -109,11 +113,14 @@ def test_the_token_bound_stops_the_run_and_progress_sees_each_exchange(shop: ir.
     with OpenAIStub([reply(mount)], default=reply(MOUNT_CHILDREN)) as stub:
 
         async def go() -> Run:
-            llm = create_llm("openai:m", kb=shop, problem="bench", base_url=stub.base_url, retries=0)
+            context = ProblemContext.named(shop, "bench")
+            llm = create_llm("openai:m", context=context, base_url=stub.base_url, retries=0)
             try:
-                run = start_run(shop, "bench", llm.name)
+                run = start_run(context, llm.name)
                 limits = Limits(max_tokens=10)
-                return await expand(shop, run, llm, limits=limits, progress=lambda r, _: seen.append(len(r.exchanges)))
+                return await expand(
+                    context, run, llm, limits=limits, progress=lambda r, _: seen.append(len(r.exchanges))
+                )
             finally:
                 await llm.aclose()
 
@@ -126,7 +133,7 @@ def test_a_child_may_fit_any_alignment_that_agrees(validator: ReplyValidator) ->
     values = {"a": "shade", "b": "base"}
     assert validator.validate("Either", values, steps(("Pick", {"p": "base"}))).ok  # the second pattern
     found = validator.validate("Either", values, steps(("Pick", {"p": "arm"})))
-    assert found.findings == [
+    assert [str(f) for f in found.findings] == [
         "step 1 `Pick`: `p` is `arm`, but the pattern of `Either` binds it to the parent's `a`: use `shade`"
     ]
 
@@ -134,5 +141,25 @@ def test_a_child_may_fit_any_alignment_that_agrees(validator: ReplyValidator) ->
 def test_steps_keep_their_numbers_past_a_malformed_one(validator: ReplyValidator) -> None:
     reply = {"subtask_sequence": [7, {"action": "Pick", "parameters": {"p": "nobody"}}]}
     found = validator.validate("Mount", MOUNT, reply)
-    assert found.findings[0] == 'step 1: expected an object with an "action" name and "parameters"'
-    assert found.findings[1].startswith("step 2 `Pick`: `p` names `nobody`, which is no object of problem `bench`")
+    assert str(found.findings[0]) == 'step 1: expected an object with an "action" name and "parameters"'
+    assert str(found.findings[1]).startswith("step 2 `Pick`: `p` names `nobody`, which is no object of problem `bench`")
+
+
+def test_findings_carry_the_code_and_span_tnetc_verify_gives_the_same_fault(
+    shop: ir.KnowledgeBase, validator: ReplyValidator
+) -> None:
+    mount = shop.tasks["Mount"]
+    outside = validator.validate("Mount", MOUNT, steps(("Place", MOUNT), ("Pick", {"p": "shade"})))
+    assert [(f.code, f.span) for f in outside.findings] == [("TN706", mount.sequences[0].span)]
+    unknown = validator.validate("Mount", MOUNT, steps(("Look", {})))
+    assert unknown.findings[0].code == "TN706" and unknown.findings[0].span == mount.span
+    missing = validator.validate("Mount", MOUNT, steps(("Pick", {}), ("Place", MOUNT)))
+    assert [(f.code, f.span) for f in missing.findings] == [("TN704", shop.actions["Pick"].params[0].span)]
+    moved = validator.validate(
+        "Mount", MOUNT, steps(("Pick", {"p": "shade"}), ("Place", {"p": "shade", "onto": "arm"}))
+    )
+    assert [(f.code, f.span) for f in moved.findings] == [("TN709", mount.sequences[0].items[1].span)]
+    alias = validator.validate("Mount", MOUNT, steps(("Pick", {"p": "lamp shade"}), ("Place", MOUNT)))
+    assert alias.ok and [(n.code, n.span) for n in alias.notes] == [("TN710", shop.actions["Pick"].params[0].span)]
+    shape = validator.validate("Mount", MOUNT, [])
+    assert [(f.code, f.span, f.help) for f in shape.findings] == [(None, None, None)]  # about the reply's text

@@ -14,6 +14,7 @@ from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime import create_llm, expand, start_run
 from thinknet_dsl.verify.plan import Step, read_plan
+from thinknet_dsl.verify.problem import ProblemContext
 
 need_extra("sim")
 
@@ -100,8 +101,9 @@ def test_the_reference_plan_of_the_desk_lamp_builds_it(lamp_report: tuple[Report
 @pytest.mark.extra("planners")
 def test_the_offline_runtimes_run_file_builds_the_lamp(kb: ir.KnowledgeBase, tmp_path: Path) -> None:
     async def go():
-        llm = create_llm("offline", kb=kb, problem="desk_lamp")
-        return await expand(kb, start_run(kb, "desk_lamp", llm.name), llm)
+        context = ProblemContext.named(kb, "desk_lamp")
+        llm = create_llm("offline", context=context)
+        return await expand(context, start_run(context, llm.name), llm)
 
     run = asyncio.run(go())
     run.save(tmp_path / "run.json")

@@ -20,6 +20,7 @@ from thinknet_dsl.testing.run import (
     selected,
 )
 from thinknet_dsl.verify.plan import Node, Step
+from thinknet_dsl.verify.problem import ProblemContext
 
 PACK = """
 domain pack "Packing items."
@@ -109,7 +110,7 @@ def pack(tmp_path_factory: pytest.TempPathFactory) -> ir.KnowledgeBase:
 
 
 def verdicts(kb: ir.KnowledgeBase, test: str, subject: Subject) -> list[ExpectationResult]:
-    return [check_expectation(kb, kb.problems["two"], subject, e) for e in kb.tests[test].expectations]
+    return [check_expectation(ProblemContext(kb, kb.problems["two"]), subject, e) for e in kb.tests[test].expectations]
 
 
 def test_contains_finds_calls_in_order_with_gaps_and_any_name_of_an_object(pack: ir.KnowledgeBase) -> None:
@@ -167,12 +168,16 @@ def test_no_plan_fails_what_needs_one_with_the_reason(pack: ir.KnowledgeBase) ->
 
 
 def test_expands_looks_for_a_node_of_the_task_in_the_tree(pack: ir.KnowledgeBase) -> None:
-    leaf = Node("Pick", {"i": "cup"})
-    roots = (Node("PackAll", {}, (Node("PackOne", {"i": "cup"}, (leaf,)),)),)
+    leaf = Node(task="Pick", parameters={"i": "cup"})
+    roots = (
+        Node(
+            task="PackAll", parameters={}, children=(Node(task="PackOne", parameters={"i": "cup"}, children=(leaf,)),)
+        ),
+    )
     one, top = verdicts(pack, "tree", Subject("hand-made", GOOD, tree=lambda: (roots, "a drawn tree")))
     assert one.passed and one.detail == "1 `PackOne` node(s) in the tree (a drawn tree)"
     assert top.passed
-    flat = (Node("PackAll", {}, (leaf,)),)
+    flat = (Node(task="PackAll", parameters={}, children=(leaf,)),)
     missing, _ = verdicts(pack, "tree", Subject("hand-made", GOOD, tree=lambda: (flat, "a drawn tree")))
     assert not missing.passed and missing.detail.endswith("has no `PackOne` node; its expanded tasks: `PackAll`")
     none, _ = verdicts(pack, "tree", Subject("hand-made", GOOD, tree=lambda: (None, "the planner gave up")))
@@ -223,7 +228,9 @@ def test_junit_xml_has_a_failure_for_asserts_and_a_skip_for_checks(pack: ir.Know
     review = TestResult(
         review_only,
         subject.source,
-        tuple(check_expectation(pack, pack.problems["two"], subject, e) for e in review_only.expectations),
+        tuple(
+            check_expectation(ProblemContext(pack, pack.problems["two"]), subject, e) for e in review_only.expectations
+        ),
     )
     passed = TestResult(pack.tests["goals"], subject.source, tuple(verdicts(pack, "goals", subject)))
     root = ET.fromstring(junit_xml([("pack.tnet", pack, [failed, review, passed])]))

@@ -21,6 +21,7 @@ from thinknet_dsl.model import ir
 from thinknet_dsl.verify.crosscheck import UP_VALIDATOR
 from thinknet_dsl.verify.execute import VALIDATOR, execute
 from thinknet_dsl.verify.plan import Node, PlanFile, Step, leaves, parse_plan, read_plan
+from thinknet_dsl.verify.problem import ProblemContext
 from thinknet_dsl.verify.report import Report, verify
 
 ROOT = Path(__file__).parent.parent
@@ -94,7 +95,7 @@ def at(finding, path: Path) -> tuple[int, int]:
 
 
 def run(kb: ir.KnowledgeBase, problem: str, steps: list[Step]) -> Report:
-    return verify(kb, kb.problems[problem], PlanFile("plan.json", tuple(steps)))
+    return verify(ProblemContext(kb, kb.problems[problem]), PlanFile("plan.json", tuple(steps)))
 
 
 def codes(report: Report) -> list[str]:
@@ -111,9 +112,9 @@ def test_lamp_plan_is_valid_and_has_a_decomposition(assembly: ir.KnowledgeBase) 
     assert report.valid, [f.diagnostic.message for f in report.findings]
     assert report.execution.executed == 21 and report.cross.valid is True
     tree = report.parse.tree
-    assert tree.name == "LOAD" and [c.name for c in tree.children][3] == "PlanAssembly"
+    assert tree.task == "LOAD" and [c.task for c in tree.children][3] == "PlanAssembly"
     mounts = tree.children[3].children
-    assert [(m.name, m.parameters["part"], m.parameters["onto"]) for m in mounts] == [
+    assert [(m.task, m.parameters["part"], m.parameters["onto"]) for m in mounts] == [
         ("AssembleParts", part, onto) for part, onto in JOINTS
     ]
     assert leaves([tree], assembly.tasks) == tuple(LAMP)
@@ -124,8 +125,8 @@ def test_dinner_plan_is_valid_and_has_a_decomposition(clear_table: ir.KnowledgeB
     report = run(clear_table, "after_dinner", DINNER)
     assert report.valid, [f.diagnostic.message for f in report.findings]
     tree = report.parse.tree
-    assert tree.name == "ClearTable" and tree.parameters["rack"] == "dish_rack"
-    assert [c.name for c in tree.children] == ["SurveyTable", "PutAwayUtensil", "PutAwayUtensil", "ClearDishes"]
+    assert tree.task == "ClearTable" and tree.parameters["rack"] == "dish_rack"
+    assert [c.task for c in tree.children] == ["SurveyTable", "PutAwayUtensil", "PutAwayUtensil", "ClearDishes"]
     assert tree.children[1].parameters == {"utensil": "chopstick_1", "into": "cutlery_bin"}
     assert leaves([tree], clear_table.tasks) == tuple(DINNER)
 
@@ -242,20 +243,28 @@ def test_a_sequence_outside_the_hierarchy_is_executable_but_has_no_decomposition
 
 def lamp_tree(joints: list[tuple[str, str]] = JOINTS) -> Node:
     def leaf(s: Step) -> Node:
-        return Node(s.action, s.parameters)
+        return Node(task=s.action, parameters=s.parameters)
 
     mounts = tuple(
-        Node("AssembleParts", {"part": part, "onto": onto}, tuple(leaf(s) for s in mount(part, onto)))
+        Node(
+            task="AssembleParts",
+            parameters={"part": part, "onto": onto},
+            children=tuple(leaf(s) for s in mount(part, onto)),
+        )
         for part, onto in joints
     )
     head = tuple(leaf(s) for s in LAMP[:3])
     tail = tuple(leaf(s) for s in LAMP[-2:])
-    return Node("LOAD", {"object": "a desk lamp"}, (*head, Node("PlanAssembly", {}, mounts), *tail))
+    return Node(
+        task="LOAD",
+        parameters={"object": "a desk lamp"},
+        children=(*head, Node(task="PlanAssembly", parameters={}, children=mounts), *tail),
+    )
 
 
 def tree_report(kb: ir.KnowledgeBase, root: Node, with_sequence: bool = False) -> Report:
     sequence = leaves([root]) if with_sequence else None
-    return verify(kb, kb.problems["desk_lamp"], PlanFile("run.json", sequence, (root,)))
+    return verify(ProblemContext(kb, kb.problems["desk_lamp"]), PlanFile("run.json", sequence, (root,)))
 
 
 def test_a_valid_tree_passes(assembly: ir.KnowledgeBase) -> None:
@@ -268,9 +277,11 @@ def test_a_child_sequence_that_breaks_its_parents_pattern(assembly: ir.Knowledge
     root = lamp_tree()
     plan = root.children[3]
     first, *rest = plan.children
-    shortened = Node(first.name, first.parameters, first.children[:3])  # CheckPartAssembly moved up a level
-    moved = Node("PlanAssembly", {}, (shortened, first.children[3], *rest))
-    root = Node(root.name, root.parameters, (*root.children[:3], moved, *root.children[4:]))
+    shortened = Node(
+        task=first.task, parameters=first.parameters, children=first.children[:3]
+    )  # CheckPartAssembly moved up a level
+    moved = Node(task="PlanAssembly", parameters={}, children=(shortened, first.children[3], *rest))
+    root = Node(task=root.task, parameters=root.parameters, children=(*root.children[:3], moved, *root.children[4:]))
     report = tree_report(assembly, root)
     assert report.execution.valid  # the leaves are the same 21 steps
     broken = {f.node: f for f in report.findings if f.diagnostic.code == "TN706"}
@@ -286,9 +297,11 @@ def test_a_bound_argument_that_disagrees_with_its_parent(assembly: ir.KnowledgeB
     root = lamp_tree()
     plan = root.children[3]
     first = plan.children[0]
-    wrong = Node(first.name, {"part": "wire", "onto": "bulb"}, first.children)  # its children mount onto the shade
-    moved = Node("PlanAssembly", {}, (wrong, *plan.children[1:]))
-    root = Node(root.name, root.parameters, (*root.children[:3], moved, *root.children[4:]))
+    wrong = Node(
+        task=first.task, parameters={"part": "wire", "onto": "bulb"}, children=first.children
+    )  # its children mount onto the shade
+    moved = Node(task="PlanAssembly", parameters={}, children=(wrong, *plan.children[1:]))
+    root = Node(task=root.task, parameters=root.parameters, children=(*root.children[:3], moved, *root.children[4:]))
     report = tree_report(assembly, root)
     assert report.execution.valid
     mismatches = [f for f in report.findings if f.diagnostic.code == "TN709"]
@@ -304,17 +317,25 @@ def test_a_bound_argument_that_disagrees_with_its_parent(assembly: ir.KnowledgeB
 def test_leaves_that_do_not_spell_the_sequence(assembly: ir.KnowledgeBase) -> None:
     root = lamp_tree()
     plan = PlanFile("run.json", (*LAMP[:-1], step("FinalCheck")), (root,))
-    report = verify(assembly, assembly.problems["desk_lamp"], plan)
+    report = verify(ProblemContext(assembly, assembly.problems["desk_lamp"]), plan)
     (mismatch,) = [f for f in report.findings if f.diagnostic.code == "TN711"]
     assert mismatch.step == 21 and "`ReportCompletion`" in mismatch.diagnostic.message
 
 
 def test_root_arguments_must_match_the_problems_task_line(clear_table: ir.KnowledgeBase) -> None:
-    root = Node("ClearTable", {"rack": "dish_rack", "bin": "cutlery_bin"}, (Node("SurveyTable", {}),))
-    report = verify(clear_table, clear_table.problems["after_dinner"], PlanFile("run.json", None, (root,)))
+    root = Node(
+        task="ClearTable",
+        parameters={"rack": "dish_rack", "bin": "cutlery_bin"},
+        children=(Node(task="SurveyTable", parameters={}),),
+    )
+    report = verify(
+        ProblemContext(clear_table, clear_table.problems["after_dinner"]), PlanFile("run.json", None, (root,))
+    )
     assert "TN709" not in codes(report)
-    root = Node("ClearTable", {"rack": "cutlery_bin"}, root.children)
-    report = verify(clear_table, clear_table.problems["after_dinner"], PlanFile("run.json", None, (root,)))
+    root = Node(task="ClearTable", parameters={"rack": "cutlery_bin"}, children=root.children)
+    report = verify(
+        ProblemContext(clear_table, clear_table.problems["after_dinner"]), PlanFile("run.json", None, (root,))
+    )
     assert any(f.diagnostic.code == "TN709" and f.node == "ClearTable" for f in report.findings)
 
 
@@ -353,7 +374,7 @@ def test_a_disagreement_is_an_internal_error(assembly: ir.KnowledgeBase, monkeyp
 
 
 def test_execute_alone_names_its_validator(assembly: ir.KnowledgeBase) -> None:
-    execution = execute(assembly, assembly.problems["desk_lamp"], LAMP)
+    execution = execute(ProblemContext(assembly, assembly.problems["desk_lamp"]), LAMP)
     assert execution.valid and execution.validator == VALIDATOR
 
 
@@ -384,7 +405,7 @@ def test_malformed_plan_files_are_located(text: str, message: str, where: tuple[
 
 def test_run_files_read_trees_forests_and_deep_nesting() -> None:
     plan, _ = parse_plan('{"tree": [{"task": "A", "children": [{"action": "B"}]}, {"task": "C"}]}', "run.json")
-    assert plan.forest and [r.name for r in plan.roots] == ["A", "C"]
+    assert plan.forest and [r.task for r in plan.roots] == ["A", "C"]
     assert [s.action for s in plan.flat()] == ["B", "C"] and plan.flat()[0].path == "$.tree[0].children[0]"
     deep = '{"task": "T", "children": [' * 3000 + '{"action": "A"}' + "]}" * 3000
     plan, diagnostics = parse_plan('{"tree": ' + deep + "}", "deep.json")
@@ -511,9 +532,9 @@ def test_the_hierarchical_planners_plans_verify(path: Path, problem: str) -> Non
     found, _ = solve(kb, problem, hierarchical=True, timeout=60)
     plan, diagnostics = parse_plan(json.dumps(found), "solved.json")
     assert diagnostics == [] and plan.roots
-    report = verify(kb, kb.problems[problem], plan)
+    report = verify(ProblemContext(kb, kb.problems[problem]), plan)
     assert report.valid, [f.diagnostic.message for f in report.findings]
-    bare = verify(kb, kb.problems[problem], PlanFile("bare.json", plan.sequence))
+    bare = verify(ProblemContext(kb, kb.problems[problem]), PlanFile("bare.json", plan.sequence))
     assert bare.valid and bare.parse.tree is not None
 
 

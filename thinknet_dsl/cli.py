@@ -408,6 +408,7 @@ def verify_command(
     from thinknet_dsl.jsontext import dumps
     from thinknet_dsl.verify.decompose import DecompositionLimit
     from thinknet_dsl.verify.plan import read_plan
+    from thinknet_dsl.verify.problem import ProblemContext
     from thinknet_dsl.verify.report import as_json as report_json
     from thinknet_dsl.verify.report import summary, verify
 
@@ -421,7 +422,7 @@ def verify_command(
         _echo_diagnostics(diagnostics, fmt)
         sys.exit(EXIT_USAGE)
     try:
-        report = verify(kb, kb.problems[problem], read, top)
+        report = verify(ProblemContext(kb, kb.problems[problem]), read, top)
     except DecompositionLimit as error:
         _fail(f"cannot verify `{plan}`: {error}")
     if as_json:

@@ -19,6 +19,7 @@ from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.jsontext import PRETTY_DEPTH, dumps
 from thinknet_dsl.verify.decompose import node_paths, parse_sequence
 from thinknet_dsl.verify.plan import Node, Step, walk
+from thinknet_dsl.verify.problem import ProblemContext
 from thinknet_dsl.verify.trail import KEEP
 
 MEMORY = 1_500_000_000  # bytes of address space `tnetc verify` may take
@@ -104,7 +105,7 @@ def test_a_run_file_whose_tree_is_20000_levels_deep_is_refused_at_the_bound(kb_f
 
 def _chain(kb_file: Path, steps: int) -> tuple[Node, int, int]:
     kb = compile_file(kb_file).kb
-    found = parse_sequence(kb, "Chain", [Step("A", {"t": "a"})] * steps, kb.problems["long"])
+    found = parse_sequence(ProblemContext(kb, kb.problems["long"]), "Chain", [Step("A", {"t": "a"})] * steps)
     assert found.tree is not None
     return found.tree, found.work, found.items
 
@@ -117,7 +118,7 @@ def test_right_recursion_parses_in_linear_work(kb_file: Path) -> None:
 
 def test_paths_of_a_deep_tree_stay_whole_to_twice_keep_levels_then_short_and_unique(kb_file: Path) -> None:
     tree, _, _ = _chain(kb_file, 3000)
-    paths = [path for node, path, _ in node_paths([tree], False) if node.name == "Chain"]
+    paths = [path for node, path, _ in node_paths([tree], False) if node.task == "Chain"]
     assert paths[1] == "Chain/2:Chain" and paths[2 * KEEP - 1] == "Chain" + "/2:Chain" * (2 * KEEP - 1)
     deep = paths[2 * KEEP]
     assert deep.startswith("Chain" + "/2:Chain" * (KEEP - 1) + "…1 levels, ")

@@ -214,7 +214,8 @@ def test_a_run_file_with_lone_surrogates_resumes_and_saves(run, tmp_path: Path, 
     write(tmp_path / "run.json", json.dumps(damaged))  # ASCII, with the surrogates escaped
     clean(run("plan", *LAMP, "--resume", "--show", "json"), 0)
     saved = (tmp_path / "run.json").read_bytes().decode("utf-8")  # strict: the run file is UTF-8
-    assert json.loads(saved)["exchanges"][0]["notes"] == ["\ufffd lone", "\ufffd"]
+    notes = json.loads(saved)["exchanges"][0]["notes"]  # plain strings of an old run file, saved as remarks
+    assert [note["message"] for note in notes] == ["\ufffd lone", "\ufffd"]
 
 
 # ----------------------------------------------------------------------------- replay files (`--llm replay:`)

@@ -192,7 +192,7 @@ def test_tnetc_plan_fails_the_node_of_a_deep_reply_and_keeps_it(tmp_path: Path, 
     run = Run.load(tmp_path / "run.json")
     (exchange,) = run.exchanges  # the first call, saved
     assert exchange.node == "Top" and exchange.reply.text == deep and not exchange.accepted
-    assert "nested deeper than 128 levels" in exchange.findings[0]
+    assert "nested deeper than 128 levels" in str(exchange.findings[0])
 
 
 # -- the response envelope ------------------------------------------------------------------------

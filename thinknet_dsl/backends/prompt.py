@@ -8,14 +8,15 @@ is refused, and a user's file is read only when its real path is inside the fold
 limit. Templates run sandboxed with `StrictUndefined`, bounded in what they make and how long they
 take (`sandbox`); every template problem becomes a `TemplateProblem` naming the template file and
 line. A prompt holds only the task's neighbourhood: the task, its subtasks, their parameters and
-its examples."""
+its examples. The same folders hold the runtime's messages (`MESSAGE_TEMPLATES`: the repair prompt
+and the feedback), which `render_template` renders the same way."""
 
 from __future__ import annotations
 
 import json
 import os
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Collection, Mapping
 from functools import cached_property, lru_cache
 from importlib import resources
 from importlib.resources.abc import Traversable
@@ -38,6 +39,8 @@ from thinknet_dsl.suggest import did_you_mean
 
 TASK_TEMPLATE = "task.j2"
 MANAGER_TEMPLATE = "manager.j2"
+REPAIR_TEMPLATE = "repair.j2"
+FEEDBACK_TEMPLATE = "feedback.j2"
 
 #: The variables every template is rendered with (see `PromptEmitter.context`).
 TEMPLATE_VARIABLES = frozenset(
@@ -56,6 +59,11 @@ TEMPLATE_VARIABLES = frozenset(
         "problem",
     }
 )
+
+#: The shipped templates that are not prompts but messages the runtime adds to a node's conversation
+#: (`runtime.feedback`), with the variables each is rendered with: `findings`, a list of findings
+#: (`code`, `message`, `span`, `help`, `text`).
+MESSAGE_TEMPLATES = {REPAIR_TEMPLATE: frozenset({"findings"}), FEEDBACK_TEMPLATE: frozenset({"findings"})}
 
 _WIDTH = 100
 
@@ -130,9 +138,9 @@ def shipped_templates() -> list[str]:
     return PackageTemplates().list_templates()
 
 
-def template_variables() -> frozenset[str]:
-    """The names every template is given."""
-    return TEMPLATE_VARIABLES
+def template_variables(name: str | None = None) -> frozenset[str]:
+    """The names template `name` is given: a message template's own, else a prompt's."""
+    return MESSAGE_TEMPLATES.get(name or "", TEMPLATE_VARIABLES)
 
 
 @lru_cache(maxsize=8)
@@ -165,8 +173,8 @@ def _template_frame(error: BaseException) -> tuple[str | None, int | None]:
     return (frames[-1].filename, frames[-1].lineno) if frames else (None, None)
 
 
-def _template_problem(error: Exception, name: str) -> TemplateProblem:
-    """A `TemplateProblem` for a jinja error met while loading or rendering template `name`."""
+def _template_problem(error: Exception, name: str, given: Collection[str] = TEMPLATE_VARIABLES) -> TemplateProblem:
+    """A `TemplateProblem` for a jinja error met while loading or rendering template `name` (given `given`)."""
     if isinstance(error, jinja2.TemplateSyntaxError):
         file, line = error.filename or error.name or name, error.lineno
         return TemplateProblem(f"{file}:{line}: template syntax error: {error.message}", file, line)
@@ -174,7 +182,7 @@ def _template_problem(error: Exception, name: str) -> TemplateProblem:
     if isinstance(error, jinja2.TemplateNotFound):
         text = f"template `{error.name}` not found"
     elif isinstance(error, jinja2.UndefinedError):
-        text = f"{error.message}; templates receive {', '.join(sorted(TEMPLATE_VARIABLES))}"
+        text = f"{error.message}; templates receive {', '.join(sorted(given))}"
     elif isinstance(error, TemplateLimit):
         text = str(error)
     else:
@@ -182,6 +190,47 @@ def _template_problem(error: Exception, name: str) -> TemplateProblem:
     if file is None:
         return TemplateProblem(f"{name}: {text}", name)
     return TemplateProblem(f"{file}:{line}: {text}", file, line)
+
+
+def _load(env: jinja2.Environment, name: str) -> jinja2.Template:
+    """Template `name` compiled; `jinja2.TemplateNotFound` if no folder has it, else any failure a `TemplateProblem`."""
+    try:
+        return env.get_template(name)
+    except jinja2.TemplateNotFound:
+        raise
+    except jinja2.TemplateError as error:
+        raise _template_problem(error, name) from None
+    except (RecursionError, SyntaxError) as error:  # nested past what jinja2's parser or Python compiles
+        what = error.msg if isinstance(error, SyntaxError) else "maximum recursion depth exceeded"
+        raise TemplateProblem(f"template `{name}` nests too deeply to compile: {what}", name) from None
+
+
+def _render(template: jinja2.Template, variables: Mapping[str, Any], name: str) -> str:
+    try:
+        return template.render(variables)
+    except TemplateProblem:  # an included template that cannot be read
+        raise
+    except Exception as error:  # a user template may fail in any way; report where
+        raise _template_problem(error, template.name or name, variables) from None
+
+
+def _not_found(name: str, templates: Path | None, env: jinja2.Environment, set_by: str = "") -> TemplateProblem:
+    where = [str(templates)] if templates is not None else []
+    where.append(str(PackageTemplates().root))
+    hint = did_you_mean(name, env.list_templates())
+    text = f"template `{name}`{set_by} not found in {' or '.join(where)}"
+    return TemplateProblem(text + (f"; {hint}" if hint else ""), name)
+
+
+def render_template(name: str, variables: Mapping[str, Any], templates: Path | None = None) -> str:
+    """Template `name` rendered with `variables`, found as prompts' are (the user's `templates` folder
+    first, then the package's) and as bounded; any failure is a `TemplateProblem` naming its file and line."""
+    env = environment(templates)
+    try:
+        template = _load(env, name)
+    except jinja2.TemplateNotFound:
+        raise _not_found(name, templates, env) from None
+    return _render(template, variables, name)
 
 
 def pretty_json(value: Any, indent: int = 0, column: int | None = None) -> str:
@@ -299,14 +348,9 @@ class PromptEmitter:
             raise TemplateProblem(f"template `{printable(name)}`{self._set_by(setter)} {problem}", name)
         if name not in self._loaded:
             try:
-                self._loaded[name] = self.env.get_template(name)
+                self._loaded[name] = _load(self.env, name)
             except jinja2.TemplateNotFound as error:
-                raise self._not_found(name, setter) from error
-            except jinja2.TemplateError as error:
-                raise _template_problem(error, name) from None
-            except (RecursionError, SyntaxError) as error:  # nested past what jinja2's parser or Python compiles
-                what = error.msg if isinstance(error, SyntaxError) else "maximum recursion depth exceeded"
-                raise TemplateProblem(f"template `{name}` nests too deeply to compile: {what}", name) from None
+                raise _not_found(name, self.templates, self.env, self._set_by(setter)) from error
         return self._loaded[name]
 
     @staticmethod
@@ -316,14 +360,6 @@ class PromptEmitter:
         if isinstance(setter, ir.Manager):
             return f" (set by the manager at {setter.span})"
         return ""
-
-    def _not_found(self, name: str, setter: ir.Node | None) -> TemplateProblem:
-        where = [str(self.templates)] if self.templates is not None else []
-        where.append(str(PackageTemplates().root))
-        hint = did_you_mean(name, self.env.list_templates())
-        text = f"template `{name}`{self._set_by(setter)} not found in {' or '.join(where)}"
-        text += f"; {hint}" if hint else ""
-        return TemplateProblem(text, name)
 
     # ------------------------------------------------------------------ the input JSON
 
@@ -421,13 +457,7 @@ class PromptEmitter:
     ) -> str:
         """The full prompt text for `task` (`data`, `input_json`: its input JSON, when already built)."""
         data = data if data is not None else self.input(task, values)
-        template, context = self._template(task), self.context(task, data, input_json)
-        try:
-            return template.render(context)
-        except TemplateProblem:  # an included template that cannot be read
-            raise
-        except Exception as error:  # a user template may fail in any way; report where
-            raise _template_problem(error, template.name or self.template_name(task)) from None
+        return _render(self._template(task), self.context(task, data, input_json), self.template_name(task))
 
     # ------------------------------------------------------------------ files
 

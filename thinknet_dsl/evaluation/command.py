@@ -38,9 +38,10 @@ async def _trials(kb, spec: str, problems: list[str], samples: int, base_url: st
 
     made = {}
 
-    def llm_for(problem: str, sample: int):
+    def llm_for(context, sample: int):
+        problem = context.problem.name
         if problem not in made:
-            made[problem] = create_llm(spec, kb=kb, problem=problem, base_url=base_url)
+            made[problem] = create_llm(spec, context=context, base_url=base_url)
         shared = made[problem]
         return shared.for_sample(sample) if isinstance(shared, Noisy) else shared  # other faults per sample
 

@@ -22,8 +22,8 @@ from thinknet_dsl.runtime.expand import Limits, start_run
 from thinknet_dsl.runtime.repair import expand_and_repair
 from thinknet_dsl.runtime.tree import Run
 from thinknet_dsl.verify.execute import Execution, execute
-from thinknet_dsl.verify.objects import Objects
 from thinknet_dsl.verify.plan import Step
+from thinknet_dsl.verify.problem import ProblemContext
 
 Simulator = Callable[[ir.KnowledgeBase, str, Sequence[Step], Path | None], bool]
 """Whether a plan's steps reach every goal of the named problem in simulation; with a path, a
@@ -53,8 +53,8 @@ def physics() -> Simulator | None:
     return reaches_goals
 
 
-LLMFactory = Callable[[str, int], LLM]
-"""The backend for a problem and a sample number (the caller closes what it made)."""
+LLMFactory = Callable[[ProblemContext, int], LLM]
+"""The backend for a problem (its context) and a sample number (the caller closes what it made)."""
 
 
 @dataclass(frozen=True)
@@ -65,17 +65,16 @@ class Trial:
     run: Run
 
 
-def _reached(kb: ir.KnowledgeBase, problem: ir.Problem, steps: Sequence[Step], execution: Execution) -> int:
+def _reached(context: ProblemContext, steps: Sequence[Step], execution: Execution) -> int:
     """How many goal atoms hold after the executable prefix: the execution's own count, unless it
     stopped early (then it judged no goal, and the prefix is run again)."""
     if execution.stopped is not None:
-        execution = execute(kb, problem, steps[: execution.executed], Objects(kb, problem))
-    return len(problem.goal) - len(execution.unmet)
+        execution = execute(context, steps[: execution.executed])
+    return len(context.problem.goal) - len(execution.unmet)
 
 
 async def trial(
-    kb: ir.KnowledgeBase,
-    problem: str,
+    context: ProblemContext,
     sample: int,
     llm: LLM,
     *,
@@ -84,13 +83,14 @@ async def trial(
     simulate: Simulator | None = None,
     picture: Path | None = None,
 ) -> Trial:
-    """Plan `problem` once with `llm`, verify (repairing up to `repair_rounds` rounds), simulate
+    """Plan the context's problem once with `llm`, verify (repairing up to `repair_rounds` rounds), simulate
     (with a picture of the end at `picture`), measure."""
     began = time.perf_counter()
-    run = start_run(kb, problem, llm.name)
-    report = await expand_and_repair(kb, run, llm, rounds=repair_rounds, source=f"{problem}#{sample}", limits=limits)
+    kb, problem, declared = context.kb, context.problem.name, context.problem
+    run = start_run(context, llm.name)
+    source = f"{problem}#{sample}"
+    report = await expand_and_repair(context, run, llm, rounds=repair_rounds, source=source, limits=limits)
     wall = time.perf_counter() - began
-    declared = kb.problems[problem]
     steps = tuple(Step(s["action"], s["parameters"]) for s in run.leaves())
     executed = report.execution.executed if report is not None else 0
     simulated = None
@@ -100,7 +100,7 @@ async def trial(
         run,
         sample=sample,
         goals=len(declared.goal),
-        goals_reached=_reached(kb, declared, steps, report.execution) if report is not None else 0,
+        goals_reached=_reached(context, steps, report.execution) if report is not None else 0,
         plan_steps=len(steps),
         executable_steps=executed,
         symbolic_ok=report is not None and report.valid,
@@ -125,12 +125,13 @@ async def evaluate(
     """Every problem `samples` times, at most `concurrency` runs at once, in (problem, sample) order;
     with `pictures`, the end of each simulated run is drawn to `pictures/PROBLEM-SAMPLE.png`."""
     gate = asyncio.Semaphore(concurrency)
+    contexts = {problem: ProblemContext.named(kb, problem) for problem in problems}  # one per problem, for every sample
 
     async def one(problem: str, sample: int) -> Trial:
         async with gate:
-            llm = llm_for(problem, sample)
+            llm = llm_for(contexts[problem], sample)
             picture = pictures / f"{problem}-{sample}.png" if pictures is not None else None
             options = {"repair_rounds": repair_rounds, "simulate": simulate, "picture": picture}
-            return await trial(kb, problem, sample, llm, limits=limits or Limits(), **options)
+            return await trial(contexts[problem], sample, llm, limits=limits or Limits(), **options)
 
     return list(await asyncio.gather(*(one(p, s) for p in problems for s in range(samples))))

@@ -1,7 +1,9 @@
 """The planning runtime: a task forest expanded by an LLM (or the symbolic `offline` stand-in), checked as it grows."""
 
-from thinknet_dsl.runtime.expand import Limits, expand, repair_prompt, start_run
+from thinknet_dsl.runtime.expand import Limits, expand, start_run
+from thinknet_dsl.runtime.feedback import feedback_prompt, repair_prompt
 from thinknet_dsl.runtime.offline import Offline, create_llm
+from thinknet_dsl.runtime.remarks import Remark
 from thinknet_dsl.runtime.tree import Exchange, Failure, Run, RunFileError, TaskNode, kb_hash
 from thinknet_dsl.runtime.validate import Child, ReplyValidator, Validation
 
@@ -11,6 +13,7 @@ __all__ = [
     "Failure",
     "Limits",
     "Offline",
+    "Remark",
     "ReplyValidator",
     "Run",
     "RunFileError",
@@ -18,6 +21,7 @@ __all__ = [
     "Validation",
     "create_llm",
     "expand",
+    "feedback_prompt",
     "kb_hash",
     "repair_prompt",
     "start_run",

@@ -30,6 +30,7 @@ from thinknet_dsl.runtime.tree import MAX_TREE_DEPTH
 
 if TYPE_CHECKING:
     from thinknet_dsl.runtime.expand import Status
+    from thinknet_dsl.runtime.remarks import Remark
     from thinknet_dsl.runtime.tree import Run
     from thinknet_dsl.verify.report import Report
 
@@ -186,16 +187,18 @@ def plan(
     from thinknet_dsl.runtime.allocate import allocate
     from thinknet_dsl.runtime.repair import expand_and_repair
     from thinknet_dsl.runtime.route import planner_llms
+    from thinknet_dsl.verify.problem import ProblemContext
     from thinknet_dsl.verify.report import summary
 
     check_outputs([out])
     kb = _usable(file, cache_dir, no_cache, "Nothing was planned.", problem=problem).kb
+    context = ProblemContext(kb, kb.problems[problem])  # the run's one index of the problem, for every part
     try:
-        run = Run.load(out) if resume else start_run(kb, problem, spec)
+        run = Run.load(out) if resume else start_run(context, spec)
         if resume:
             run.reopen()
         options = {"base_url": base_url, "json_mode": json_mode or None, "timeout": timeout}
-        llm = create_llm(spec, kb=kb, problem=problem, templates=templates, **options)
+        llm = create_llm(spec, context=context, templates=templates, **options)
         planners = planner_llms(kb, spec, **options)
     except (RunFileError, LLMError) as error:
         _fail(str(error))
@@ -212,7 +215,7 @@ def plan(
     display = _Display(out, sys.stderr.isatty())
     limits = Limits(max_depth=max_depth, max_calls=max_calls, max_tokens=max_tokens, retries=retries)
 
-    def announce(round_number: int, charged: dict[str, list[str]]) -> None:
+    def announce(round_number: int, charged: dict[str, list[Remark]]) -> None:
         display.close()
         listed = ", ".join(f"`{path}`" for path in charged)
         click.echo(f"repair round {round_number}: the plan failed verification; planning {listed} again", err=True)
@@ -220,7 +223,7 @@ def plan(
     async def session() -> Report | None:
         try:
             return await expand_and_repair(
-                kb,
+                context,
                 run,
                 llm,
                 rounds=repair_plan,
@@ -255,9 +258,11 @@ def plan(
     click.echo(shown(run) if shown else run.text(), nl=False)
     for message in run.stopped:
         click.echo(f"stopped: {message}", err=True)
-    for node, path, _ in run.walk():
-        if node.status == "failed":
-            click.echo(f"node `{path}` failed: " + "; ".join(str(f) for f in node.findings), err=True)
+    failed = [(node, path) for node, path, _ in run.walk() if node.status == "failed"]
+    for node, path in failed:
+        click.echo(f"node `{path}` failed: " + "; ".join(str(f) for f in node.findings), err=True)
+    located = [d for node, _ in failed for f in node.findings if (d := f.diagnostic()) is not None]
+    _echo_diagnostics(located, err=True, files=kb.files)  # the coded ones at their `.tnet` lines
     if report is None:
         click.echo(f"The plan is incomplete; the run is saved in `{out}` (continue with `--resume`).", err=True)
         sys.exit(EXIT_FINDINGS)

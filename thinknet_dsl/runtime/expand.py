@@ -6,8 +6,9 @@ soon as its own reply is accepted, without waiting for the rest of its level: wa
 with the tree's depth (its longest chain of calls), not its size. Bounds on depth, calls and
 tokens stop a runaway run with a message in `Run.stopped`; the nodes they leave are failed with
 the same message. An invalid reply gets a repair prompt quoting its findings (the bad reply stays
-in the conversation as the assistant's turn), up to `Limits.retries` times; then the node fails
-with its findings.
+in the conversation as the assistant's turn; `feedback.repair_prompt`), up to `Limits.retries`
+times; then the node fails with its findings, codes and spans kept (`Remark`). Everything about
+the problem comes from one `ProblemContext`, built once per run.
 Nodes already expanded are never asked again, so `expand` resumes a loaded run where it stopped.
 """
 
@@ -20,15 +21,14 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from thinknet_dsl.backends.prompt import PromptEmitter
-from thinknet_dsl.backends.schema import ReplySchemas
 from thinknet_dsl.llm.base import LLM, LLMError, Message, Reply, Request, request_key
 from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
-from thinknet_dsl.model import ir
-from thinknet_dsl.model.lookup import default_top, find_problem, start_values
-from thinknet_dsl.runtime.feedback import feedback_prompt
+from thinknet_dsl.model.lookup import default_top, start_values
+from thinknet_dsl.runtime.feedback import feedback_prompt, repair_prompt
+from thinknet_dsl.runtime.remarks import Remark
 from thinknet_dsl.runtime.tree import Exchange, Failure, Run, RunFileError, TaskNode, child_path, kb_hash
 from thinknet_dsl.runtime.validate import ReplyValidator, Validation
+from thinknet_dsl.verify.problem import ProblemContext
 
 
 @dataclass(frozen=True)
@@ -58,25 +58,14 @@ class Status:
 Progress = Callable[[Run, Status], None]
 
 
-def start_run(kb: ir.KnowledgeBase, problem: str, llm: str) -> Run:
-    """A new run for `problem`: one pending root, the problem's `task` line (else the first manager task)."""
-    found = find_problem(kb, problem)
-    assert found is not None
-    top = default_top(kb, found)
+def start_run(context: ProblemContext, llm: str) -> Run:
+    """A new run for the problem: one pending root, the problem's `task` line (else the first manager task)."""
+    kb, problem = context.kb, context.problem
+    top = default_top(kb, problem)
     if top is None:
-        raise RunFileError(f"problem `{problem}` has no `task` line and the knowledge base no manager task")
-    root = TaskNode(task=top, parameters=start_values(kb, found, top))
-    return Run(kb_hash=kb_hash(kb), problem=problem, llm=llm, tree=[root])
-
-
-def repair_prompt(findings: list[str]) -> str:
-    """The message asking the model to fix its last reply, quoting what was wrong with it."""
-    listed = "\n".join(f"- {f}" for f in findings)
-    return (
-        "Your reply above cannot be used:\n"
-        f"{listed}\n"
-        'Answer again with the whole corrected JSON object {"subtask_sequence": [...]} and nothing else.'
-    )
+        raise RunFileError(f"problem `{problem.name}` has no `task` line and the knowledge base no manager task")
+    root = TaskNode(task=top, parameters=start_values(kb, problem, top))
+    return Run(kb_hash=kb_hash(kb), problem=problem.name, llm=llm, tree=[root])
 
 
 def _messages(request: Request) -> list[dict[str, str]]:
@@ -86,7 +75,7 @@ def _messages(request: Request) -> list[dict[str, str]]:
 class _Engine:
     def __init__(
         self,
-        kb: ir.KnowledgeBase,
+        context: ProblemContext,
         run: Run,
         llm: LLM,
         limits: Limits,
@@ -94,13 +83,11 @@ class _Engine:
         progress: Progress | None,
         planners: Mapping[str, LLM],
     ) -> None:
-        self.kb, self.run, self.llm, self.limits, self.progress = kb, run, llm, limits, progress
-        self.planners = planners
-        problem = find_problem(kb, run.problem)
-        assert problem is not None
-        self.prompts = PromptEmitter(kb, run.problem, templates)
-        self.schemas = ReplySchemas(kb, run.problem)
-        self.validator = ReplyValidator(kb, problem)
+        self.kb, self.run, self.llm, self.limits, self.progress = context.kb, run, llm, limits, progress
+        self.planners, self.templates = planners, templates
+        self.prompts = context.prompts(templates)
+        self.schemas = context.schemas
+        self.validator = ReplyValidator(context)
         self.calls = len(run.exchanges)
         self.in_flight = 0
         self.began = time.perf_counter()
@@ -118,7 +105,7 @@ class _Engine:
     def stop(self, node: TaskNode, path: str, reason: str) -> None:
         """Fail `node` because a bound was hit; the run records each bound's `reason` once."""
         node.status = "failed"
-        node.findings = [f"node `{path}` was not expanded: {reason}"]
+        node.findings = [Remark(message=f"node `{path}` was not expanded: {reason}")]
         if reason not in self.run.stopped:
             self.run.stopped.append(reason)
 
@@ -162,14 +149,14 @@ class _Engine:
         try:
             value, warnings = parse_reply(reply.text)
         except ReplyParseError as error:
-            return Validation(findings=[str(error)], format_ok=False, parameters_ok=False), []
+            return Validation(findings=[Remark(message=str(error))], format_ok=False, parameters_ok=False), []
         return self.validator.validate(node.task, node.parameters, value), warnings
 
     async def expand_node(self, node: TaskNode, path: str) -> None:
         schema = self.schemas.schema(node.task)
         prompt = self.prompts.prompt(node.task, node.parameters)
         if node.feedback:
-            prompt += "\n\n" + feedback_prompt(node.feedback)
+            prompt += "\n\n" + feedback_prompt(node.feedback, self.templates)
         messages = [Message("user", prompt)]
         for attempt in range(1, self.limits.retries + 2):
             if (reason := self.budget()) is not None:
@@ -192,7 +179,7 @@ class _Engine:
                 )
                 self.run.failures.append(failure)
                 self.report()
-                node.status, node.findings = "failed", [f"node `{path}`: the LLM call failed: {error}"]
+                node.status, node.findings = "failed", [Remark(message=f"node `{path}`: the LLM call failed: {error}")]
                 return
             self.in_flight -= 1
             validation, warnings = self.check(node, reply)
@@ -224,11 +211,11 @@ class _Engine:
             messages = [
                 *messages[:1],
                 Message("assistant", reply.text),
-                Message("user", repair_prompt(validation.findings)),
+                Message("user", repair_prompt(validation.findings, self.templates)),
             ]
         node.status = "failed"
         tries = self.limits.retries + 1
-        node.findings = [f"node `{path}` (after {tries} attempts): {f}" for f in validation.findings]
+        node.findings = [f.under(f"node `{path}` (after {tries} attempts): ") for f in validation.findings]
 
     async def grow(self, node: TaskNode, path: str, depth: int) -> None:
         """Expand `node` if it is pending, then its pending children, concurrently."""
@@ -248,7 +235,7 @@ class _Engine:
 
 
 async def expand(
-    kb: ir.KnowledgeBase,
+    context: ProblemContext,
     run: Run,
     llm: LLM,
     *,
@@ -260,8 +247,11 @@ async def expand(
     """Expand every pending node of `run` (a new or a loaded one) in place, and return it.
 
     `progress` is called with the run and a `Status` after each exchange (to save the file, show progress).
-    `planners` maps task words to the LLM of the planner that owns them (default: `llm`).
-    Raises `RunFileError` if `run` was made with another knowledge base."""
-    if run.kb_hash != kb_hash(kb):
+    `planners` maps task words to the LLM of the planner that owns them (default: `llm`); `templates`
+    is the folder whose templates override the shipped prompt, repair and feedback templates.
+    Raises `RunFileError` if `run` was made with another knowledge base or for another problem."""
+    if run.kb_hash != kb_hash(context.kb):
         raise RunFileError("the run was made with another knowledge base (its hash differs): start a new run")
-    return await _Engine(kb, run, llm, limits or Limits(), templates, progress, planners or {}).expand()
+    if run.problem != context.problem.name:
+        raise RunFileError(f"the run is for problem `{run.problem}`, not `{context.problem.name}`")
+    return await _Engine(context, run, llm, limits or Limits(), templates, progress, planners or {}).expand()

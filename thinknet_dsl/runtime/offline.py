@@ -5,9 +5,11 @@ It solves the problem flat with Fast Downward, parses that plan against the hier
 prompt of each task node with the children of the matching node of that decomposition, in the
 paper's output format, so the whole pipeline (validation included) runs unchanged. A node is
 matched by its prompt, that is by its task word and parameter values; identical prompts are
-answered in the decomposition's order. Values a flat plan does not determine (texts, lists) are
-taken from the parent where the pattern binds them, else from the parameter's default, else
-filled with a short neutral value saying what the node does and where it stands in the tree.
+answered in the decomposition's order; a node planned again (its prompt followed by feedback, in
+whatever words the feedback template gives it) is answered as its prompt was. Values a flat plan
+does not determine (texts, lists) are taken from the parent where the pattern binds them, else
+from the parameter's default, else filled with a short neutral value saying what the node does and
+where it stands in the tree.
 """
 
 from __future__ import annotations
@@ -17,17 +19,15 @@ from pathlib import Path
 from typing import Any
 
 from thinknet_dsl.backends.planning.solve import PlanningError, solve
-from thinknet_dsl.backends.prompt import PromptEmitter
 from thinknet_dsl.llm.base import LLM, LLMConfigError, LLMError, Reply, Request, Usage, excerpt
 from thinknet_dsl.llm.spec import make_llm
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.lookup import find_problem
 from thinknet_dsl.model.patterns import compile_patterns
 from thinknet_dsl.runtime import noisy
-from thinknet_dsl.runtime.feedback import FEEDBACK_START
-from thinknet_dsl.runtime.validate import pattern_bindings
 from thinknet_dsl.verify.decompose import explain_sequence
+from thinknet_dsl.verify.grammar import pattern_bindings
 from thinknet_dsl.verify.plan import Node, Step, show_call
+from thinknet_dsl.verify.problem import ProblemContext
 from thinknet_dsl.verify.trail import Trail
 
 NAME = "offline"
@@ -42,10 +42,11 @@ def _filler(param: ir.Param, word: str, objects: dict[str, Any], place: str) -> 
     return _FILLERS.get(param.type.name)
 
 
-def _decomposition(kb: ir.KnowledgeBase, problem: ir.Problem) -> Node:
+def _decomposition(context: ProblemContext) -> Node:
     """A decomposition of the problem's task reaching its goal: Fast Downward's flat plan parsed
     against the hierarchy, else the hierarchical planner's plan (a flat plan may order steps in a
     way no decomposition allows)."""
+    kb, problem = context.kb, context.problem
     if not problem.goal:
         raise LLMConfigError(f"offline: problem `{problem.name}` has no goal, so there is nothing to plan towards")
     reasons = []
@@ -56,7 +57,7 @@ def _decomposition(kb: ir.KnowledgeBase, problem: ir.Problem) -> Node:
             reasons.append(f"{planner}: {error}")
             continue
         steps = [Step(s["action"], s["parameters"]) for s in plan["subtask_sequence"]]
-        tree = explain_sequence(kb, None, steps, problem)
+        tree = explain_sequence(context, None, steps)
         if tree is not None:
             return tree
         reasons.append(f"{planner}: its plan has no decomposition in the task hierarchy")
@@ -68,12 +69,10 @@ class Offline:
 
     name = NAME
 
-    def __init__(self, kb: ir.KnowledgeBase, problem: str, *, templates: Path | None = None) -> None:
-        found = find_problem(kb, problem)
-        assert found is not None
-        tree = _decomposition(kb, found)
-        self.kb = kb
-        self.prompts = PromptEmitter(kb, problem, templates)
+    def __init__(self, context: ProblemContext, *, templates: Path | None = None) -> None:
+        tree = _decomposition(context)
+        self.kb = context.kb
+        self.prompts = context.prompts(templates)
         self._answers: dict[str, list[str]] = {}
         self._index(tree)
 
@@ -81,48 +80,57 @@ class Offline:
         return f"Offline({sum(map(len, self._answers.values()))} answers)"
 
     def _child_values(self, child: Node, word: ir.Word, parent: dict[str, Any], place: str) -> dict[str, Any]:
-        decl = self.kb.word(child.name)
+        decl = self.kb.word(child.task)
         assert decl is not None
-        bound = pattern_bindings(self.kb, word)
+        bound = {b.param: b for b in pattern_bindings(self.kb, word)}
         objects = {k: v for k, v in child.parameters.items() if v is not None}
         values: dict[str, Any] = {}
         for param in decl.params:
-            kind, source = bound.get(param.name, ("", None))
+            b = bound.get(param.name)
             if param.name in objects:
                 values[param.name] = objects[param.name]
-            elif kind == "parent" and parent.get(source) is not None:
-                values[param.name] = parent[source]
-            elif kind == "literal":
-                values[param.name] = source
+            elif b is not None and b.parent is not None and parent.get(b.parent) is not None:
+                values[param.name] = parent[b.parent]
+            elif b is not None and b.parent is None:
+                values[param.name] = b.literal
             elif param.default is not None:
                 values[param.name] = param.default
             else:
-                values[param.name] = _filler(param, child.name, objects, place)
+                values[param.name] = _filler(param, child.task, objects, place)
         return values
 
     def _index(self, tree: Node) -> None:
         """Record the answer to the prompt of each task node of `tree`, in pre-order (without
         recursion: a decomposition of a long plan may be as deep as the plan is long)."""
-        stack = [(tree, dict(tree.parameters), Trail(tree.name))]
+        stack = [(tree, dict(tree.parameters), Trail(tree.task))]
         while stack:
             node, values, place = stack.pop()
-            if node.name not in self.kb.tasks:
+            if node.task not in self.kb.tasks:
                 continue
-            match = compile_patterns(self.kb.tasks[node.name].sequences).match([c.name for c in node.children])
+            match = compile_patterns(self.kb.tasks[node.task].sequences).match([c.task for c in node.children])
             assert match is not None, "explain_sequence returns trees that fit the patterns"
             kids = []
             for i, (child, word) in enumerate(zip(node.children, match.words, strict=True), 1):
                 trail = place.child(f"/{i}")
                 kids.append((child, self._child_values(child, word, values, str(trail)), trail))
-            answer = {"subtask_sequence": [{"action": c.name, "parameters": v} for c, v, _ in kids]}
-            prompt = self.prompts.prompt(node.name, values)
+            answer = {"subtask_sequence": [{"action": c.task, "parameters": v} for c, v, _ in kids]}
+            prompt = self.prompts.prompt(node.task, values)
             self._answers.setdefault(prompt, []).append(json.dumps(answer, ensure_ascii=False))
             stack.extend(reversed(kids))
 
+    def _recorded(self, message: str) -> tuple[str, list[str] | None]:
+        """The prompt `message` begins with, and the answers recorded for it: the whole message, or
+        the longest part before a blank line (where feedback follows) that is a node's prompt."""
+        cut = len(message)
+        while cut > 0:
+            answers = self._answers.get(message[:cut])
+            if answers is not None:
+                return message[:cut], answers
+            cut = message.rfind("\n\n", 0, cut)
+        return message, None
+
     async def complete(self, request: Request) -> Reply:
-        prompt = next((m.content for m in request.messages if m.role == "user"), "")
-        prompt = prompt.split(FEEDBACK_START, 1)[0]  # a node planned again is answered as before
-        answers = self._answers.get(prompt)
+        prompt, answers = self._recorded(next((m.content for m in request.messages if m.role == "user"), ""))
         if not answers:
             node = f"node `{request.node}`" if request.node else "a prompt"
             raise LLMError(
@@ -136,18 +144,16 @@ class Offline:
         return None
 
 
-def create_llm(spec: str, *, kb: ir.KnowledgeBase, problem: str, templates: Path | None = None, **options: Any) -> LLM:
-    """The backend `spec` names: `offline` for this problem, `noisy:SPEC?...` wrapping the backend SPEC
+def create_llm(spec: str, *, context: ProblemContext, templates: Path | None = None, **options: Any) -> LLM:
+    """The backend `spec` names: `offline` for the context's problem, `noisy:SPEC?...` wrapping the backend SPEC
     names (`thinknet_dsl.runtime.noisy`), else whatever `make_llm(spec, **options)` makes."""
     if spec.strip().lower().startswith(f"{noisy.SCHEME}:"):
         settings = noisy.parse_spec(spec)
-        inner = create_llm(settings.inner, kb=kb, problem=problem, templates=templates, **options)
-        found = find_problem(kb, problem)
-        assert found is not None
-        return noisy.Noisy(inner, kb, found, settings, spec.strip())
+        inner = create_llm(settings.inner, context=context, templates=templates, **options)
+        return noisy.Noisy(inner, context.kb, context.problem, settings, spec.strip())
     if spec.strip().lower() == NAME:
         unknown = sorted(k for k, v in options.items() if v is not None)
         if unknown:
             raise LLMConfigError(f"`offline` takes no option {', '.join(unknown)}")
-        return Offline(kb, problem, templates=templates)
+        return Offline(context, templates=templates)
     return make_llm(spec, **options)

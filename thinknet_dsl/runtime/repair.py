@@ -11,7 +11,8 @@ Each error is charged to one task node:
 
 A node charged again after a round had already reopened it passes the charge to its parent, so
 a fault whose cause lies in an earlier sibling is repaired one level up. Of a node and its
-ancestor both charged, only the ancestor is reopened (with both sets of findings).
+ancestor both charged, only the ancestor is reopened (with both sets of findings). The verifier
+reads the run's tree itself (a `TaskNode` is a verify `Node`), in the run's problem context.
 """
 
 from __future__ import annotations
@@ -19,9 +20,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from thinknet_dsl.model import ir
-from thinknet_dsl.runtime.tree import Repair, Run, RunFileError, TaskNode
-from thinknet_dsl.verify.execute import makers
+from thinknet_dsl.runtime.remarks import Remark
+from thinknet_dsl.runtime.tree import Repair, Run, TaskNode
+from thinknet_dsl.verify.problem import ProblemContext
 
 if TYPE_CHECKING:
     from thinknet_dsl.llm.base import LLM
@@ -44,14 +45,14 @@ def _goal(finding: Finding) -> tuple[str, bool] | None:
 class _Charges:
     """The findings charged to each node path of one run."""
 
-    def __init__(self, kb: ir.KnowledgeBase, run: Run) -> None:
-        self.kb, self.run = kb, run
+    def __init__(self, context: ProblemContext, run: Run) -> None:
+        self.context, self.run = context, run
         self.nodes = {path: node for node, path, _ in run.walk()}
         self.leaves = [path for path, node in self.nodes.items() if node.status == "leaf"]  # in tree order
         self.reopened = {repair.node for repair in run.repairs}
-        self.charged: dict[str, list[str]] = {}
+        self.charged: dict[str, list[Remark]] = {}
 
-    def charge(self, path: str | None, message: str) -> None:
+    def charge(self, path: str | None, message: Remark) -> None:
         if path is None:
             return
         if path in self.reopened and _parent(path) is not None:
@@ -66,7 +67,7 @@ class _Charges:
 
     def goal_owners(self, goal: tuple[str, bool] | None) -> list[str]:
         """The topmost subtrees below the roots holding an action that makes `goal` true (else the roots)."""
-        actions = set(makers(self.kb, *goal)) if goal else set()
+        actions = set(self.context.makers(*goal)) if goal else set()
         roots = [path for _, path, depth in self.run.walk() if depth == 0]
         owners = [
             child_path
@@ -83,7 +84,7 @@ class _Charges:
         return any(p.startswith(path + "/") and self.nodes[p].task in actions for p in self.nodes)
 
     def add(self, finding: Finding) -> None:
-        message = finding.quoted
+        message = Remark.of(finding)
         if finding.step is not None and finding.step <= len(self.leaves):
             self.charge(_parent(self.leaves[finding.step - 1]), message)
         elif finding.node is not None:
@@ -92,25 +93,25 @@ class _Charges:
             for owner in self.goal_owners(_goal(finding)):
                 self.charge(owner, message)
 
-    def topmost(self) -> dict[str, list[str]]:
+    def topmost(self) -> dict[str, list[Remark]]:
         """The charged nodes none of whose ancestors is charged, each with its subtree's findings."""
-        out: dict[str, list[str]] = {}
+        out: dict[str, list[Remark]] = {}
         for path in sorted(self.charged, key=lambda p: p.count("/")):
             top = next((t for t in out if path.startswith(t + "/")), path)
             out.setdefault(top, []).extend(self.charged[path])
         return out
 
 
-def responsible(kb: ir.KnowledgeBase, run: Run, report: Report) -> dict[str, list[str]]:
+def responsible(context: ProblemContext, run: Run, report: Report) -> dict[str, list[Remark]]:
     """The node paths to plan again, each with the findings to quote (see the module docstring)."""
-    charges = _Charges(kb, run)
+    charges = _Charges(context, run)
     for finding in report.findings:
         if finding.is_error:
             charges.add(finding)
     return charges.topmost()
 
 
-def reopen(run: Run, charged: dict[str, list[str]], round_number: int) -> list[TaskNode]:
+def reopen(run: Run, charged: dict[str, list[Remark]], round_number: int) -> list[TaskNode]:
     """Make each charged node pending again, without its old subtree, with its findings as feedback;
     the old exchanges stay in the run, and each reopening is recorded in `run.repairs`."""
     nodes = {path: node for node, path, _ in run.walk()}
@@ -123,25 +124,23 @@ def reopen(run: Run, charged: dict[str, list[str]], round_number: int) -> list[T
     return reopened
 
 
-def verify_run(kb: ir.KnowledgeBase, run: Run, source: str) -> Report:
-    """The verification of a complete run's tree and executable sequence (as `tnetc verify` makes it)."""
-    from thinknet_dsl.verify.plan import parse_plan
+def verify_run(context: ProblemContext, run: Run, source: str) -> Report:
+    """The verification of a complete run's tree and executable sequence (as `tnetc verify` makes it of
+    the run file), named `source`; its nodes are named by their paths in the run (`Run.walk`)."""
+    from thinknet_dsl.verify.plan import PlanFile
     from thinknet_dsl.verify.report import verify
 
-    plan, problems = parse_plan(run.model_dump_json(include={"tree"}), source)  # all a plan reader takes of a run
-    if plan is None:  # the shape is always right, but a value may exceed the plan reader's bounds
-        raise RunFileError("; ".join(problem.message for problem in problems))
-    return verify(kb, kb.problems[run.problem], plan)
+    return verify(context, PlanFile(source, roots=tuple(run.tree), forest=len(run.tree) > 1))
 
 
 async def expand_and_repair(
-    kb: ir.KnowledgeBase,
+    context: ProblemContext,
     run: Run,
     llm: LLM,
     *,
     rounds: int = 0,
     source: str = "run",
-    on_round: Callable[[int, dict[str, list[str]]], None] | None = None,
+    on_round: Callable[[int, dict[str, list[Remark]]], None] | None = None,
     **options: Any,
 ) -> Report | None:
     """Expand `run`, verify it, and for up to `rounds` rounds plan the subtrees charged with its
@@ -149,15 +148,15 @@ async def expand_and_repair(
     run is incomplete. `options` go to `expand` (limits, templates, progress, planners)."""
     from thinknet_dsl.runtime.expand import expand
 
-    await expand(kb, run, llm, **options)
-    report = verify_run(kb, run, source) if run.complete else None
+    await expand(context, run, llm, **options)
+    report = verify_run(context, run, source) if run.complete else None
     for round_number in range(1, rounds + 1):
         if report is None or report.valid:
             break
-        charged = responsible(kb, run, report)
+        charged = responsible(context, run, report)
         if on_round is not None:
             on_round(round_number, charged)
         reopen(run, charged, round_number)
-        await expand(kb, run, llm, **options)
-        report = verify_run(kb, run, source) if run.complete else None
+        await expand(context, run, llm, **options)
+        report = verify_run(context, run, source) if run.complete else None
     return report

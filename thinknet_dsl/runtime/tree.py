@@ -4,7 +4,8 @@ A run file is JSON (`Run.save` / `Run.load`). Its `tree` holds the roots in the 
 verify` reads (`task`, `parameters`, `children`, with further keys); `exchanges` every answered
 call: the messages sent, the raw reply with its timing and token usage, parse warnings and
 validation findings, in the form `replay:RUN.json` answers from; `failures` the calls that got no
-reply. No API key is ever part of it: only the LLM's spec is recorded.
+reply. Every finding is a `Remark` (code, message, span, help). No API key is ever part of it:
+only the LLM's spec is recorded.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from thinknet_dsl.fileio import MAX_JSON_DEPTH
 from thinknet_dsl.llm.base import Reply
 from thinknet_dsl.model import ir
 from thinknet_dsl.output import cannot_write, write_file
+from thinknet_dsl.runtime.remarks import Remark
+from thinknet_dsl.verify.plan import Node
 
 Status = Literal["pending", "expanded", "failed", "leaf"]
 RUN_VERSION = 1
@@ -38,20 +41,19 @@ def child_path(path: str, index: int, child: TaskNode) -> str:
     return f"{path}/{index}:{child.task}"
 
 
-class TaskNode(BaseModel):
-    """One node: a task word with its bound parameters; its children once expanded."""
+class TaskNode(Node):
+    """One node of the run's tree (a verify `Node`, so the verifier reads the tree as it is): a task
+    word with its bound parameters, its children once expanded, and what the run did with it."""
 
-    task: str
-    parameters: dict[str, Any] = Field(default_factory=dict)
     children: list[TaskNode] = Field(default_factory=list)
     status: Status = "pending"
     exchanges: list[int] = Field(default_factory=list)
     """The ids of the exchanges that tried to expand it (the last one produced its children)."""
-    findings: list[str] = Field(default_factory=list)
+    findings: list[Remark] = Field(default_factory=list)
     """Why it failed, or what its accepted reply left to note (aliases resolved, defaults used)."""
     format_ok: bool | None = None
     parameters_ok: bool | None = None
-    feedback: list[str] = Field(default_factory=list)
+    feedback: list[Remark] = Field(default_factory=list)
     """What the plan's verification found in the node's last subtree (`--repair-plan`): quoted in its prompt."""
 
 
@@ -67,8 +69,8 @@ class Exchange(BaseModel):
     messages: list[dict[str, str]]
     reply: Reply  # the LLM layer's own record, stored as `Reply.to_dict()` writes it (replay reads it back)
     warnings: list[str] = Field(default_factory=list)
-    findings: list[str] = Field(default_factory=list)
-    notes: list[str] = Field(default_factory=list)
+    findings: list[Remark] = Field(default_factory=list)
+    notes: list[Remark] = Field(default_factory=list)
     accepted: bool = False
     steps: int = 0
     """The subtasks the reply generated; `steps_ok` those whose parameters were all valid."""
@@ -92,7 +94,7 @@ class Repair(BaseModel):
 
     round: int
     node: str
-    findings: list[str]
+    findings: list[Remark]
 
 
 class Run(BaseModel):

@@ -1,10 +1,13 @@
-"""Checking one parsed LLM reply that expands a task node, with messages fit to quote in a repair prompt.
+"""Checking one parsed LLM reply that expands a task node, with findings fit to quote in a repair prompt.
 
 A reply is `{"subtask_sequence": [{"action": WORD, "parameters": {...}}, ...]}`. It must name only
 possible subtasks of the node's task, spell one of the task's `sequence` patterns, give each
 subtask the parameters of its signature with values of the right types, name the problem's
 objects (an alias is resolved to its object and noted), and agree with the arguments the pattern
 binds to the parent's values. `null` for a parameter with a default means the default.
+Each finding is a `Remark` with the code `tnetc verify` gives the same fault in a tree (TN703,
+TN704, TN706, TN709; TN710 for a note) and the `.tnet` span involved; one about the reply's shape
+has no code.
 """
 
 from __future__ import annotations
@@ -14,12 +17,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.calls import bind_arguments
 from thinknet_dsl.model.patterns import Automaton, compile_patterns
+from thinknet_dsl.runtime.remarks import Remark
 from thinknet_dsl.suggest import did_you_mean
+from thinknet_dsl.verify.decompose import pattern_span
 from thinknet_dsl.verify.findings import Where
-from thinknet_dsl.verify.objects import Objects, bind_call
+from thinknet_dsl.verify.grammar import pattern_bindings
+from thinknet_dsl.verify.objects import bind_call
 from thinknet_dsl.verify.plan import quote
+from thinknet_dsl.verify.problem import ProblemContext
 
 
 @dataclass(frozen=True)
@@ -35,8 +41,8 @@ class Validation:
     """What checking a reply found. `format_ok` and `parameters_ok` are the paper's per-node facts."""
 
     children: list[Child] = field(default_factory=list)
-    findings: list[str] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
+    findings: list[Remark] = field(default_factory=list)
+    notes: list[Remark] = field(default_factory=list)
     format_ok: bool = True
     parameters_ok: bool = True
     steps: int = 0
@@ -49,49 +55,33 @@ class Validation:
         return not self.findings
 
 
-def pattern_bindings(kb: ir.KnowledgeBase, word: ir.Word) -> dict[str, tuple[str, Any]]:
-    """What a pattern word fixes of its callee: param -> ("parent", parent param) or ("literal", value)."""
-    callee = kb.word(word.call.name)
-    if callee is None:
-        return {}
-    out: dict[str, tuple[str, Any]] = {}
-    for name, value in bind_arguments(callee.name, callee.params, word.call.args).values.items():
-        if isinstance(value, ir.ObjectValue):
-            if value.name != ir.UNBOUND:
-                out[name] = ("parent", value.name)
-        else:
-            out[name] = ("literal", value.value)
-    return out
-
-
-def _shape(reply: Any) -> tuple[list[tuple[int, str, dict]], list[str]]:
+def _shape(reply: Any) -> tuple[list[tuple[int, str, dict]], list[Remark]]:
     """The (step number, action, parameters) steps of `reply`, and what is wrong with its shape."""
     if not isinstance(reply, dict) or "subtask_sequence" not in reply:
-        return [], ['the reply must be a JSON object with a "subtask_sequence" list']
+        return [], [Remark(message='the reply must be a JSON object with a "subtask_sequence" list')]
     sequence = reply["subtask_sequence"]
     if not isinstance(sequence, list):
-        return [], ['"subtask_sequence" must be a list of {"action", "parameters"} objects']
+        return [], [Remark(message='"subtask_sequence" must be a list of {"action", "parameters"} objects')]
     steps, problems = [], []
     for index, item in enumerate(sequence, 1):
         if not isinstance(item, dict) or not isinstance(item.get("action"), str):
-            problems.append(f'step {index}: expected an object with an "action" name and "parameters"')
+            problems.append(Remark(message=f'step {index}: expected an object with an "action" name and "parameters"'))
             continue
         parameters = item.get("parameters", {})
         if parameters is None:
             parameters = {}
         if not isinstance(parameters, dict):
-            problems.append(f'step {index} `{item["action"]}`: "parameters" must be an object')
+            problems.append(Remark(message=f'step {index} `{item["action"]}`: "parameters" must be an object'))
             continue
         steps.append((index, item["action"], parameters))
     return steps, problems
 
 
 class ReplyValidator:
-    """Validates replies against one knowledge base and problem."""
+    """Validates replies against one problem (its context's knowledge base and objects)."""
 
-    def __init__(self, kb: ir.KnowledgeBase, problem: ir.Problem) -> None:
-        self.kb = kb
-        self.objects = Objects(kb, problem)
+    def __init__(self, context: ProblemContext) -> None:
+        self.kb, self.objects = context.kb, context.objects
         self._automata: dict[str, Automaton] = {}
 
     def automaton(self, task: str) -> Automaton:
@@ -110,14 +100,15 @@ class ReplyValidator:
             if action not in possible:
                 hint = did_you_mean(action, possible)
                 listed = ", ".join(f"`{n}`" for n in possible)
-                result.findings.append(
-                    f"step {index}: `{action}` is not a possible subtask of `{task}`"
-                    + (f"; {hint}" if hint else f" (possible: {listed})")
+                message = f"step {index}: `{action}` is not a possible subtask of `{task}`" + (
+                    f"; {hint}" if hint else f" (possible: {listed})"
                 )
+                result.findings.append(Remark(code="TN706", message=message, span=decl.span))
         names = [action for _, action, _ in steps]
         mismatch = self.automaton(task).explain(names)
         if mismatch is not None and not problems:
-            result.findings.append(f"the sequence does not fit a pattern of `{task}`: {mismatch}")
+            message = f"the sequence does not fit a pattern of `{task}`: {mismatch}"
+            result.findings.append(Remark(code="TN706", message=message, span=pattern_span(decl)))
         result.format_ok = not result.findings
         before = len(result.findings)
         result.steps = len(steps) + len(problems)
@@ -149,27 +140,28 @@ class ReplyValidator:
                 continue
             reported.append(param.span)
             if param.name in given:
-                result.findings.append(f"{label}: `{param.name}` is null, but it has no default: give a value")
+                message = f"{label}: `{param.name}` is null, but it has no default: give a value"
             else:
-                result.findings.append(f"{label}: required parameter `{param.name}` is missing")
+                message = f"{label}: required parameter `{param.name}` is missing"
+            result.findings.append(Remark(code="TN704", message=message, span=param.span))
         present = {k: v for k, v in filled.items() if v is not None}
         bound = bind_call(self.objects, word, present, Where(label, step=index))
         for finding in bound.findings:
             if finding.diagnostic.span is not None and finding.diagnostic.span in reported:
                 continue
-            (result.findings if finding.is_error else result.notes).append(finding.quoted)
+            (result.findings if finding.is_error else result.notes).append(Remark.of(finding))
         return {**present, **bound.values}
 
     def _conflicts(self, task: str, values: Mapping[str, Any], child: Child, word: ir.Word) -> list[str]:
         """How `child` breaks what pattern word `word` binds: to the parent's values or to literals."""
         out = []
-        for param, (kind, source) in pattern_bindings(self.kb, word).items():
-            wanted = values.get(source) if kind == "parent" else source
-            if wanted is None or param not in child.parameters or child.parameters[param] == wanted:
+        for b in pattern_bindings(self.kb, word):
+            wanted = values.get(b.parent) if b.parent is not None else b.literal
+            if wanted is None or b.param not in child.parameters or child.parameters[b.param] == wanted:
                 continue
-            origin = f"the parent's `{source}`" if kind == "parent" else "a literal"
+            origin = f"the parent's `{b.parent}`" if b.parent is not None else "a literal"
             out.append(
-                f"`{param}` is {quote(child.parameters[param])}, but the pattern of `{task}` binds it to {origin}: "
+                f"`{b.param}` is {quote(child.parameters[b.param])}, but the pattern of `{task}` binds it to {origin}: "
                 f"use {quote(wanted)}"
             )
         return out
@@ -195,7 +187,7 @@ class ReplyValidator:
         for index, (child, word) in enumerate(zip(result.children, match.words, strict=True), 1):
             label = f"step {index} `{child.task}`"
             conflicts = self._conflicts(task, values, child, word)
-            result.findings += [f"{label}: {c}" for c in conflicts]
+            result.findings += [Remark(code="TN709", message=f"{label}: {c}", span=word.span) for c in conflicts]
             if conflicts:
                 conflicted.add(index)
         return conflicted

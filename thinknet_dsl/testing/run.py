@@ -38,8 +38,8 @@ from thinknet_dsl.llm.base import excerpt
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.calls import bind_arguments, plain_value
 from thinknet_dsl.verify.execute import execute
-from thinknet_dsl.verify.objects import Objects
 from thinknet_dsl.verify.plan import JSON, Node, Step, show_call, walk
+from thinknet_dsl.verify.problem import ProblemContext
 
 Outcome = Literal["pass", "fail", "review"]
 
@@ -151,8 +151,8 @@ def selected(names: Iterable[str], patterns: Sequence[str]) -> list[str]:
 class _Matcher:
     """Compares a test's calls with plan steps, objects by any of their names."""
 
-    def __init__(self, kb: ir.KnowledgeBase, problem: ir.Problem) -> None:
-        self.kb, self.objects = kb, Objects(kb, problem)
+    def __init__(self, context: ProblemContext) -> None:
+        self.kb, self.objects = context.kb, context.objects
 
     def canonical(self, value: JSON) -> JSON:
         if isinstance(value, str):
@@ -217,8 +217,8 @@ def equals(matcher: _Matcher, calls: Sequence[ir.Call], steps: Sequence[Step]) -
 # ----------------------------------------------------------------------------- expectations
 
 
-def _goal(kb: ir.KnowledgeBase, problem: ir.Problem, steps: Sequence[Step]) -> tuple[bool, str]:
-    execution = execute(kb, problem, steps)
+def _goal(context: ProblemContext, steps: Sequence[Step]) -> tuple[bool, str]:
+    execution = execute(context, steps)
     if execution.valid:
         return True, f"all {execution.steps} steps run and every goal holds"
     errors = [f for f in execution.findings if f.is_error]
@@ -245,17 +245,15 @@ def _expands(subject: Subject, task: str) -> tuple[bool, str]:
     if roots is None:
         return False, f"no task tree: {why}"
     nodes = list(walk(roots))
-    count = sum(node.name == task for node in nodes)
+    count = sum(node.task == task for node in nodes)
     if count:
         return True, f"{count} `{task}` node(s) in the tree ({why})"
-    tasks = ", ".join(f"`{n}`" for n in dict.fromkeys(node.name for node in nodes if node.children))
+    tasks = ", ".join(f"`{n}`" for n in dict.fromkeys(node.task for node in nodes if node.children))
     return False, f"the task tree ({why}) has no `{task}` node; its expanded tasks: {tasks or 'none'}"
 
 
-def check_expectation(
-    kb: ir.KnowledgeBase, problem: ir.Problem, subject: Subject, expectation: ir.Expectation
-) -> ExpectationResult:
-    """The verdict of one expectation on `subject`."""
+def check_expectation(context: ProblemContext, subject: Subject, expectation: ir.Expectation) -> ExpectationResult:
+    """The verdict of one expectation on `subject`, in the test's problem."""
     what = expectation.what
     if what == "expands":
         passed, detail = _expands(subject, expectation.task.name if expectation.task else "")
@@ -267,11 +265,11 @@ def check_expectation(
     elif what == "solvable":
         passed, detail = True, f"a plan of {len(subject.steps)} step(s)"
     elif what == "goal":
-        passed, detail = _goal(kb, problem, subject.steps)
+        passed, detail = _goal(context, subject.steps)
     elif what == "steps":
         passed, detail = _steps(expectation, subject.steps)
     else:
-        matcher = _Matcher(kb, problem)
+        matcher = _Matcher(context)
         passed, detail = (contains if what == "contains" else equals)(matcher, expectation.calls, subject.steps)
     return ExpectationResult(expectation, passed, detail)
 
@@ -281,14 +279,11 @@ def check_expectation(
 
 def _as_node(value: dict[str, Any]) -> Node:
     """A tree in the solver's shape (`task`, `parameters`, `children`) as a verify `Node`."""
-    return Node(value["task"], value.get("parameters", {}), tuple(_as_node(c) for c in value.get("children", [])))
-
-
-def _run_roots(run: Any) -> tuple[Node, ...]:
-    def node(task_node: Any) -> Node:
-        return Node(task_node.task, task_node.parameters, tuple(node(c) for c in task_node.children))
-
-    return tuple(node(root) for root in run.tree)
+    return Node(
+        task=value["task"],
+        parameters=value.get("parameters", {}),
+        children=tuple(_as_node(c) for c in value.get("children", [])),
+    )
 
 
 def _brief(text: str, width: int = 200) -> str:
@@ -314,9 +309,11 @@ def _offline_tree(kb: ir.KnowledgeBase, problem: str) -> tuple[tuple[Node, ...] 
     from thinknet_dsl.llm import LLMError
     from thinknet_dsl.runtime import create_llm, expand, start_run
 
+    context = ProblemContext.named(kb, problem)
+
     async def go() -> Any:
-        llm = create_llm("offline", kb=kb, problem=problem)
-        return await expand(kb, start_run(kb, problem, llm.name), llm)
+        llm = create_llm("offline", context=context)
+        return await expand(context, start_run(context, llm.name), llm)
 
     try:
         run = asyncio.run(go())
@@ -324,7 +321,7 @@ def _offline_tree(kb: ir.KnowledgeBase, problem: str) -> tuple[tuple[Node, ...] 
         return None, str(error)
     if not run.complete:
         return None, "the offline runtime left nodes unexpanded"
-    return _run_roots(run), "the offline runtime's expansion"
+    return tuple(run.tree), "the offline runtime's expansion"
 
 
 def reference(kb: ir.KnowledgeBase, problem: str, options: Options) -> Subject:
@@ -367,7 +364,7 @@ def _failures(run: Any) -> list[str]:
             refused = [run.exchanges[i].findings for i in node.exchanges if run.exchanges[i].findings]
             if refused:
                 found.append(f"node `{path}`: its reply was refused: {refused[-1][0]}")
-            found += node.findings
+            found += [str(finding) for finding in node.findings]
     return found
 
 
@@ -382,16 +379,17 @@ def replayed(kb: ir.KnowledgeBase, problem: str | None, path: Path) -> tuple[Sub
     if recorded.problem not in kb.problems:
         raise RunFileError(f"{path}: the run is for problem `{recorded.problem}`, which the knowledge base lacks")
     spec = f"replay:{path}"
+    context = ProblemContext(kb, kb.problems[recorded.problem])
 
     async def go() -> Any:
-        llm = create_llm(spec, kb=kb, problem=recorded.problem)
-        return await expand(kb, start_run(kb, recorded.problem, spec), llm)
+        llm = create_llm(spec, context=context)
+        return await expand(context, start_run(context, spec), llm)
 
     run = asyncio.run(go())
     steps = tuple(Step(s["action"], s["parameters"]) for s in run.leaves())
     failed = _failures(run)
     reason = "; ".join(failed[:_SHOWN]) if failed else ""
-    roots = _run_roots(run)
+    roots = tuple(run.tree)
     subject = Subject(
         f"replayed run `{path}` (recorded with {recorded.llm})",
         steps if run.complete else None,
@@ -418,7 +416,8 @@ def run_test(kb: ir.KnowledgeBase, test: ir.Test, options: Options) -> TestResul
             subject = reference(kb, problem, options)
     except (RunFileError, LLMError) as error:
         return TestResult(test, f"replayed run `{test.replay}`", error=str(error))
-    results = tuple(check_expectation(kb, kb.problems[problem], subject, e) for e in test.expectations)
+    context = ProblemContext(kb, kb.problems[problem])
+    results = tuple(check_expectation(context, subject, e) for e in test.expectations)
     return TestResult(test, subject.source, results, seconds=time.perf_counter() - started)
 
 

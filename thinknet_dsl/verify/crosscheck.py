@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from thinknet_dsl.model import ir
 from thinknet_dsl.verify.execute import Execution
+from thinknet_dsl.verify.problem import ProblemContext
 
 UP_VALIDATOR = "unified-planning SequentialPlanValidator"
 
@@ -39,7 +39,7 @@ class CrossCheck:
         return self.valid == execution.valid and self.failed_step == execution.stopped
 
 
-def cross_check(kb: ir.KnowledgeBase, problem: ir.Problem, execution: Execution) -> CrossCheck:
+def cross_check(context: ProblemContext, execution: Execution) -> CrossCheck:
     """Validate the run's grounded steps with unified-planning, if it is installed and can express them."""
     judged = next((g.index - 1 for g in execution.grounded if not g.ok), execution.steps)
     try:
@@ -51,7 +51,7 @@ def cross_check(kb: ir.KnowledgeBase, problem: ir.Problem, execution: Execution)
     except ImportError as error:
         return CrossCheck(None, detail=f"not run: {error.name or 'unified-planning'} is not installed")
     try:
-        planning = planning_problem(kb, problem.name, hierarchical=False)
+        planning = planning_problem(context.kb, context.problem.name, hierarchical=False)
         up_problem = planning.problem
         up_problem.environment.credits_stream = None  # no banner on standard output
         names = {(o.kind, o.name): up_name for up_name, o in planning.names.origins.items()}

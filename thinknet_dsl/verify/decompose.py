@@ -1,4 +1,5 @@
-"""The knowledge base read as a grammar: checking task trees, and explaining flat plans by parsing.
+"""The knowledge base read as a grammar (`grammar.Grammar`, shared through the problem's context):
+checking task trees, and explaining flat plans by parsing.
 
 Tasks are nonterminals, each task's `sequence` patterns its productions — regular right-hand
 sides, one position automaton per task (`compile_patterns`) — and actions the terminals. Object
@@ -25,154 +26,22 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
-from functools import cached_property
 
-from thinknet_dsl.model import ir, patterns
-from thinknet_dsl.model.calls import bind_arguments
+from thinknet_dsl.model import ir
 from thinknet_dsl.model.lookup import default_top, start_values
 from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.findings import Finding, Where
-from thinknet_dsl.verify.objects import Bound, Objects, bind_call, is_object_type
+from thinknet_dsl.verify.grammar import Binding, DecompositionLimit, Env, Grammar, Move, Table, pattern_bindings
+from thinknet_dsl.verify.objects import Bound, Objects, bind_call
 from thinknet_dsl.verify.plan import JSON, Node, Step, quote, show_value
+from thinknet_dsl.verify.problem import ProblemContext
 from thinknet_dsl.verify.trail import Trail
 
 MAX_WORK = 20_000_000
 """The most parser moves `parse_sequence` tries (some seconds) before giving up with `DecompositionLimit`."""
 
 
-class DecompositionLimit(ValueError):
-    """The decomposition search would exceed its cap (or a task's patterns are too large)."""
-
-
-# ----------------------------------------------------------------------------- the grammar
-
-Env = tuple[JSON, ...]  # a task word's object parameters, in declaration order; None: not known yet
-
-
-@dataclass(frozen=True)
-class Binding:
-    """How a pattern word binds one parameter of its callee: to a parent parameter or a literal."""
-
-    param: str
-    parent: str | None
-    literal: JSON = None
-
-
-Move = tuple[int, tuple[tuple[int, int], ...], tuple[tuple[int, JSON], ...]]  # position, links, literals
-
-
-@dataclass(frozen=True)
-class Table:
-    """One task's automaton as states and transitions, with each position's bindings."""
-
-    task: ir.Task
-    automaton: patterns.Automaton
-    begin: int
-    next: Sequence[Mapping[str, Sequence[int]]]
-    final: frozenset[int]
-    bindings: tuple[tuple[Binding, ...], ...]
-    """Per position: the bindings its word writes."""
-    links: tuple[tuple[tuple[int, int], ...], ...]
-    """Per position: (callee slot, task slot) for object parameters bound to the task's."""
-    moves: tuple[dict[str, tuple[Move, ...]], ...]
-    """Per state: for each word, the positions it reaches, with their links and their literals
-    ((callee slot, value) for object parameters bound to a literal)."""
-
-
-def slots(kb: ir.KnowledgeBase, word: ir.TaskWord) -> tuple[str, ...]:
-    """A word's object parameters: the attributes the grammar unifies."""
-    return tuple(p.name for p in word.params if is_object_type(kb, p.type))
-
-
-def _bindings(kb: ir.KnowledgeBase, word: ir.Word) -> tuple[Binding, ...]:
-    callee = kb.word(word.call.name)
-    if callee is None:
-        return ()
-    values = bind_arguments(callee.name, callee.params, word.call.args).values
-    return tuple(
-        Binding(name, value.name, None) if isinstance(value, ir.ObjectValue) else Binding(name, None, value.value)
-        for name, value in values.items()
-        if not (isinstance(value, ir.ObjectValue) and value.name == ir.UNBOUND)
-    )
-
-
-class Grammar:
-    """A knowledge base's tasks as productions, each task's table built on first use."""
-
-    def __init__(self, kb: ir.KnowledgeBase) -> None:
-        self.kb = kb
-        self._tables: dict[str, Table] = {}
-        self._slots: dict[str, tuple[str, ...]] = {}
-
-    def slots(self, name: str) -> tuple[str, ...]:
-        if name not in self._slots:
-            word = self.kb.word(name)
-            self._slots[name] = slots(self.kb, word) if word else ()
-        return self._slots[name]
-
-    def table(self, name: str) -> Table:
-        """The table of task `name`; raises `DecompositionLimit` if its patterns are too large."""
-        if name not in self._tables:
-            task = self.kb.tasks[name]
-            try:
-                automaton = patterns.compile_patterns(task.sequences)
-            except patterns.PatternTooLarge as error:
-                raise DecompositionLimit(f"the patterns of `{name}` are too large: {error}") from error
-            # The automaton keeps its transition table private; the parser needs it state by state.
-            table, begin, final = automaton.transitions, automaton.start, automaton.accepting
-            bindings = tuple(_bindings(self.kb, position.word) for position in automaton.positions)
-            own = {slot: i for i, slot in enumerate(self.slots(name))}
-            links, literals = [], []
-            for position, found in zip(automaton.positions, bindings, strict=True):
-                callee = {slot: i for i, slot in enumerate(self.slots(position.name))}
-                links.append(
-                    tuple((callee[b.param], own[b.parent]) for b in found if b.param in callee and b.parent in own)
-                )
-                literals.append(
-                    tuple((callee[b.param], b.literal) for b in found if b.param in callee and b.parent is None)
-                )
-            moves = tuple(
-                {word: tuple((q, links[q], literals[q]) for q in targets) for word, targets in row.items()}
-                for row in table
-            )
-            self._tables[name] = Table(task, automaton, begin, table, final, bindings, tuple(links), moves)
-        return self._tables[name]
-
-    @cached_property
-    def nullable(self) -> dict[str, tuple[tuple[str, int], ...]]:
-        """Tasks that can expand to nothing, each with the (word, position) children of one way to.
-
-        A fixpoint: a task is nullable once some path of its automaton from the start to a final
-        state passes only tasks already known to be nullable; so every path found is finite."""
-        found: dict[str, tuple[tuple[str, int], ...]] = {}
-        changed = True
-        while changed:
-            changed = False
-            for name in self.kb.tasks:
-                if name not in found and (path := self._empty_path(name, found)) is not None:
-                    found[name] = path
-                    changed = True
-        return found
-
-    def _empty_path(self, name: str, nullable: Mapping[str, object]) -> tuple[tuple[str, int], ...] | None:
-        table = self.table(name)
-        came: dict[int, tuple[int, str] | None] = {table.begin: None}
-        todo = [table.begin]
-        while todo:
-            state = todo.pop()
-            if state in table.final:
-                path = []
-                while (back := came[state]) is not None:
-                    path.append((back[1], state))
-                    state = back[0]
-                return tuple(reversed(path))
-            for symbol, targets in table.next[state].items():
-                if symbol in nullable:
-                    for target in targets:
-                        if target not in came:
-                            came[target] = (state, symbol)
-                            todo.append(target)
-        return None
+# ----------------------------------------------------------------------------- unifying bindings
 
 
 def _agree(env: Env, other: Env) -> bool:
@@ -212,7 +81,8 @@ def node_where(path: str) -> Where:
     return Where(f"node `{path}`", node=path)
 
 
-def _pattern_span(task: ir.Task) -> ir.Span | None:
+def pattern_span(task: ir.Task) -> ir.Span | None:
+    """Where a finding about a task's patterns points: its one `sequence`, else the task."""
     return task.sequences[0].span if len(task.sequences) == 1 else task.span
 
 
@@ -223,11 +93,11 @@ class _TreeChecker:
 
     def bind(self, node: Node, path: str, report: bool) -> Bound:
         """The node's parameters checked against its word; its findings kept when `report`."""
-        word = self.grammar.kb.word(node.name)
+        word = self.grammar.kb.word(node.task)
         if word is None:
             if report:
-                help = did_you_mean(node.name, [*self.grammar.kb.tasks, *self.grammar.kb.actions])
-                self.findings.append(node_where(path).finding("TN702", f"`{node.name}` names no task word", None, help))
+                help = did_you_mean(node.task, [*self.grammar.kb.tasks, *self.grammar.kb.actions])
+                self.findings.append(node_where(path).finding("TN702", f"`{node.task}` names no task word", None, help))
             return Bound()
         bound = bind_call(self.objects, word, node.parameters, node_where(path))
         if report:
@@ -247,21 +117,21 @@ class _TreeChecker:
 
     def children(self, node: Node, path: str, bound: Bound, kids: Sequence[tuple[str, Bound]]) -> None:
         kb, where = self.grammar.kb, node_where(path)
-        word = kb.word(node.name)
+        word = kb.word(node.task)
         if isinstance(word, ir.Action):
             if node.children:
-                message = f"`{node.name}` is an action: it has no subtasks, but the node has {len(node.children)}"
+                message = f"`{node.task}` is an action: it has no subtasks, but the node has {len(node.children)}"
                 self.findings.append(where.finding("TN706", message, word.span, "only a task is decomposed"))
             return
         if word is None:
             return
         table = self.grammar.table(word.name)
-        names = [child.name for child in node.children]
+        names = [child.task for child in node.children]
         mismatch = table.automaton.explain(names)
         if mismatch is not None:
             help = "the children must spell one of the task's `sequence` patterns"
             self.findings.append(
-                where.finding("TN706", f"children do not fit `{word.name}`: {mismatch}", _pattern_span(word), help)
+                where.finding("TN706", f"children do not fit `{word.name}`: {mismatch}", pattern_span(word), help)
             )
             return
 
@@ -273,7 +143,7 @@ class _TreeChecker:
         match = table.automaton.match(names)
         assert match is not None
         for (child_path, child), pattern_word in zip(kids, match.words, strict=True):
-            for b, wanted, value in self.conflicts(bound, child, _bindings(kb, pattern_word)):
+            for b, wanted, value in self.conflicts(bound, child, pattern_bindings(kb, pattern_word)):
                 source = f"the parent's `{b.parent}`" if b.parent else "the literal"
                 message = (
                     f"`{b.param}` is {quote(value)}, but the pattern word `{pattern_word.call.name}(...)` of "
@@ -285,8 +155,8 @@ class _TreeChecker:
     def root(self, node: Node, path: str, bound: Bound) -> None:
         """A root that is the problem's own `task` line must carry its object arguments."""
         problem = self.objects.problem
-        given = start_values(self.grammar.kb, problem, node.name)
-        for name in self.grammar.slots(node.name):
+        given = start_values(self.grammar.kb, problem, node.task)
+        for name in self.grammar.slots(node.task):
             if name in given and name in bound.values and not _same(given[name], bound.values[name]):
                 wanted, value = quote(given[name]), quote(bound.values[name])
                 message = f"`{name}` is {value}, but the `task` line of problem `{problem.name}` gives {wanted}"
@@ -309,33 +179,28 @@ def node_paths(roots: Sequence[Node], forest: bool) -> list[tuple[Node, str, int
     for deep ones) and its parent's index."""
     out: list[tuple[Node, str, int]] = []
     named = reversed(list(enumerate(roots, 1)))
-    stack = [(root, Trail(f"{i}:{root.name}" if forest else root.name), -1) for i, root in named]
+    stack = [(root, Trail(f"{i}:{root.task}" if forest else root.task), -1) for i, root in named]
     while stack:
         node, trail, parent = stack.pop()
         index = len(out)
         out.append((node, str(trail), parent))
         kids = reversed(list(enumerate(node.children, 1)))
-        stack.extend((child, trail.child(f"/{i}:{child.name}"), index) for i, child in kids)
+        stack.extend((child, trail.child(f"/{i}:{child.task}"), index) for i, child in kids)
     return out
 
 
 def check_tree(
-    kb: ir.KnowledgeBase,
-    roots: Sequence[Node],
-    problem: ir.Problem,
-    forest: bool = False,
-    grammar: Grammar | None = None,
-    *,
-    leaves: bool = True,
+    context: ProblemContext, roots: Sequence[Node], forest: bool = False, *, leaves: bool = True
 ) -> list[Finding]:
     """Every finding about a task tree, each naming its node by path and the `.tnet` span involved.
 
     `forest` names the roots by number; `leaves=False` leaves the leaves' signatures unchecked
     (for when the same leaves are checked as the steps of the plan)."""
-    checker = _TreeChecker(grammar or Grammar(kb), Objects(kb, problem))
+    kb = context.kb
+    checker = _TreeChecker(context.grammar, context.objects)
     nodes = node_paths(roots, forest or len(roots) > 1)
     bound = [
-        checker.bind(node, path, leaves or bool(node.children) or node.name in kb.tasks) for node, path, _ in nodes
+        checker.bind(node, path, leaves or bool(node.children) or node.task in kb.tasks) for node, path, _ in nodes
     ]
     kids: dict[int, list[tuple[str, Bound]]] = {}
     for index, (_, path, parent) in enumerate(nodes):
@@ -609,11 +474,11 @@ class _Builder:
                 continue
             names = self.grammar.slots(draft.name)
             parameters = {name: value for name, value in zip(names, draft.env, strict=True) if value is not None}
-            children = tuple(
-                Node(k.step.action, k.step.parameters, (), k.step.path) if k.step else built[id(k)]
+            children = [
+                Node(task=k.step.action, parameters=k.step.parameters) if k.step else built[id(k)]
                 for k in draft.children
-            )
-            built[id(draft)] = Node(draft.name, parameters, children)
+            ]
+            built[id(draft)] = Node(task=draft.name, parameters=parameters, children=children)
         return built[id(top)]
 
 
@@ -627,30 +492,25 @@ def _start_env(grammar: Grammar, objects: Objects, given: Mapping[str, JSON], to
     return tuple(env)
 
 
-def parse_sequence(
-    kb: ir.KnowledgeBase,
-    top: str,
-    steps: Sequence[Step],
-    problem: ir.Problem,
-    limit: int = MAX_WORK,
-    grammar: Grammar | None = None,
-) -> Parse:
+def parse_sequence(context: ProblemContext, top: str, steps: Sequence[Step], limit: int = MAX_WORK) -> Parse:
     """Parse `steps` as a decomposition of task `top`; raises `DecompositionLimit` past `limit` moves."""
+    kb, grammar, objects = context.kb, context.grammar, context.objects
     if top not in kb.tasks:
         raise ValueError(f"`{top}` is not a task")
-    grammar = grammar or Grammar(kb)
-    objects = Objects(kb, problem)
-    given = start_values(kb, problem, top)
+    given = start_values(kb, context.problem, top)
     found = _Earley(grammar, objects, limit).run(top, _start_env(grammar, objects, given, top), steps)
     if found.tree is not None and given:
         tree = found.tree
-        found = replace(found, tree=Node(tree.name, {**given, **tree.parameters}, tree.children))
+        found = replace(
+            found, tree=Node(task=tree.task, parameters={**given, **tree.parameters}, children=tree.children)
+        )
     return found
 
 
-def explain_sequence(kb: ir.KnowledgeBase, top: str | None, steps: Sequence[Step], problem: ir.Problem) -> Node | None:
+def explain_sequence(context: ProblemContext, top: str | None, steps: Sequence[Step]) -> Node | None:
     """One decomposition of task `top` (default: the problem's task) yielding exactly `steps`, or None."""
-    top = top or default_top(kb, problem)
+    problem = context.problem
+    top = top or default_top(context.kb, problem)
     if top is None:
         raise ValueError(f"problem `{problem.name}` has no `task` line and the knowledge base no manager task")
-    return parse_sequence(kb, top, steps, problem).tree
+    return parse_sequence(context, top, steps).tree

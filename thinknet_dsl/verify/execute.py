@@ -18,6 +18,7 @@ from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.findings import Finding, Where
 from thinknet_dsl.verify.objects import Bound, Objects, bind_call
 from thinknet_dsl.verify.plan import JSON, Step
+from thinknet_dsl.verify.problem import ProblemContext
 
 VALIDATOR = "tnetc STRIPS simulation (closed-world init, delete-then-add effects)"
 _SHOWN = 12  # true atoms shown in a help line
@@ -128,20 +129,13 @@ class _State:
         return [show_atom(atom) for atom in self.since if atom[0] == predicate]
 
 
-def makers(kb: ir.KnowledgeBase, predicate: str, negated: bool) -> list[str]:
-    """The actions whose effects make `predicate` true (or, for `negated`, false)."""
-    return [
-        a.name for a in kb.actions.values() if any(e.predicate == predicate and e.negated == negated for e in a.effect)
-    ]
-
-
 def _why(
-    kb: ir.KnowledgeBase, state: _State, atom: GroundAtom, negated: bool, when: str, steps: Sequence[Step]
+    context: ProblemContext, state: _State, atom: GroundAtom, negated: bool, when: str, steps: Sequence[Step]
 ) -> tuple[str, list[str]]:
     """A help line on why `atom` (or, when `negated`, its negation) does not hold, and the true atoms like it."""
     predicate = atom[0]
     true = state.like(predicate)
-    actions = makers(kb, predicate, negated)
+    actions = context.makers(predicate, negated)
     verb = ("remove" if negated else "add") + ("s" if len(actions) == 1 else "")
     fix = f"; {', '.join(f'`{m}`' for m in actions)} {verb} `{predicate}` atoms" if actions else ""
     if negated:
@@ -156,11 +150,10 @@ def _why(
     return f"true {when}: {shown}{fix}", true
 
 
-def execute(
-    kb: ir.KnowledgeBase, problem: ir.Problem, steps: Sequence[Step], objects: Objects | None = None
-) -> Execution:
-    """Run `steps` in `problem`: report bad steps, the first step that cannot run, or the goals left unmet."""
-    grounded, findings = ground_steps(objects or Objects(kb, problem), steps)
+def execute(context: ProblemContext, steps: Sequence[Step]) -> Execution:
+    """Run `steps` in the problem: report bad steps, the first step that cannot run, or the goals left unmet."""
+    problem = context.problem
+    grounded, findings = ground_steps(context.objects, steps)
     state = _State(ground(a, {}) for a in problem.init if not a.negated)
     stopped: int | None = None
     for g in grounded:
@@ -173,7 +166,7 @@ def execute(
         for atom in failing:
             grounded_atom = ground(atom, values)
             shown = f"{'not ' if atom.negated else ''}{show_atom(grounded_atom)}"
-            help, true = _why(kb, state, grounded_atom, atom.negated, f"before step {g.index}", steps)
+            help, true = _why(context, state, grounded_atom, atom.negated, f"before step {g.index}", steps)
             message = f"cannot run: precondition `{shown}` of `{g.action.name}` does not hold"
             findings.append(g.where.finding("TN701", message, atom.span, help, precondition=shown, state=true))
         if failing:
@@ -187,7 +180,7 @@ def execute(
             atom = ground(goal, {})
             if not state.holds(atom, goal.negated):
                 shown = f"{'not ' if goal.negated else ''}{show_atom(atom)}"
-                help, true = _why(kb, state, atom, goal.negated, "at the end", steps)
+                help, true = _why(context, state, atom, goal.negated, "at the end", steps)
                 message = f"goal `{shown}` of problem `{problem.name}` is not reached"
                 findings.append(where.finding("TN705", message, goal.span, help, goal=shown, state=true))
                 unmet.append(shown)

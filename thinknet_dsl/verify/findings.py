@@ -25,12 +25,6 @@ class Finding:
     def is_error(self) -> bool:
         return self.diagnostic.is_error
 
-    @property
-    def quoted(self) -> str:
-        """The message with its help in parentheses, as a repair prompt quotes it."""
-        help = self.diagnostic.help
-        return self.diagnostic.message + (f" ({help})" if help else "")
-
     def as_json(self) -> dict[str, object]:
         return {
             **diagnostic_row(self.diagnostic),

@@ -23,9 +23,11 @@ import json
 import sys
 from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from pydantic import BaseModel, Field
 
 from thinknet_dsl import jsonfile
 from thinknet_dsl.diagnostics import Diagnostic
@@ -72,11 +74,12 @@ def show_call(name: str, parameters: Mapping[str, JSON]) -> str:
 
 @dataclass(frozen=True)
 class Step:
-    """One step of a flat plan; `path` is its JSON path in the file."""
+    """One step of a flat plan; `path` is its JSON path in the file (steps that call the same
+    action alike are equal wherever they are written)."""
 
     action: str
     parameters: Mapping[str, JSON]
-    path: str = "$"
+    path: str = field(default="$", compare=False)
 
     def __str__(self) -> str:
         return show_call(self.action, self.parameters)
@@ -85,17 +88,18 @@ class Step:
         return {"action": self.action, "parameters": dict(self.parameters)}
 
 
-@dataclass(frozen=True)
-class Node:
-    """A node of a task tree: a task word with its parameters and children (none for a leaf)."""
+class Node(BaseModel):
+    """A node of a task tree: a task word (an action, for a leaf) with its parameters and children.
 
-    name: str
-    parameters: Mapping[str, JSON]
-    children: tuple[Node, ...] = ()
-    path: str = "$"
+    The one tree model: plan and run files are read into it, the decomposition search builds it,
+    and the runtime's `TaskNode` extends it with what a run records of each node."""
+
+    task: str
+    parameters: dict[str, JSON] = Field(default_factory=dict)
+    children: list[Node] = Field(default_factory=list)
 
     def __str__(self) -> str:
-        return show_call(self.name, self.parameters)
+        return show_call(self.task, self.parameters)
 
 
 def walk(roots: Sequence[Node]) -> Iterator[Node]:
@@ -107,12 +111,20 @@ def walk(roots: Sequence[Node]) -> Iterator[Node]:
         stack.extend(reversed(node.children))
 
 
-def leaves(roots: Sequence[Node], tasks: Collection[str] = ()) -> tuple[Step, ...]:
-    """The flat sequence a tree yields: its leaves, left to right.
+def leaves(roots: Sequence[Node], tasks: Collection[str] = (), at: str = "$", forest: bool = False) -> tuple[Step, ...]:
+    """The flat sequence a tree yields: its leaves, left to right, each with its JSON path (the roots
+    at `at`, a `forest`'s at `at[i]`, a child at `.children[i]` of its parent's).
 
     A childless node named in `tasks` is a task expanded to nothing (its pattern allows the empty
     sequence, or the tree check says it does not): it yields no step."""
-    return tuple(Step(n.name, n.parameters, n.path) for n in walk(roots) if not n.children and n.name not in tasks)
+    stack = [(root, Trail(f"{at}[{i}]" if forest else at)) for i, root in reversed(list(enumerate(roots)))]
+    steps = []
+    while stack:
+        node, trail = stack.pop()
+        if not node.children and node.task not in tasks:
+            steps.append(Step(node.task, node.parameters, str(trail)))
+        stack.extend((child, trail.child(f".children[{i}]")) for i, child in reversed(list(enumerate(node.children))))
+    return tuple(steps)
 
 
 @dataclass(frozen=True)
@@ -127,9 +139,11 @@ class PlanFile:
 
     def flat(self, tasks: Collection[str] = ()) -> tuple[Step, ...]:
         """What runs: the sequence if given, else the tree's leaves (see `leaves` for `tasks`)."""
-        if self.sequence is not None:
-            return self.sequence
-        return leaves(self.roots or (), tasks)
+        return self.sequence if self.sequence is not None else self.leaves(tasks)
+
+    def leaves(self, tasks: Collection[str] = ()) -> tuple[Step, ...]:
+        """The tree's leaves (none without a tree), each with its JSON path in the file."""
+        return leaves(self.roots or (), tasks, "$.tree", self.forest)
 
 
 class _Reader:
@@ -189,19 +203,18 @@ class _Reader:
 
     def tree(self, value: JSON, path: str) -> Node:
         """The tree under `value`, built bottom-up without recursion."""
-        order: list[tuple[str, dict, int, str]] = []  # pre-order: name, parameters, child count, path
+        order: list[tuple[str, dict, int]] = []  # pre-order: name, parameters, child count
         stack = [(value, Trail(path))]
         while stack:
             item, trail = stack.pop()
             where = str(trail)
             found = self.fields(item, where, leaf=False)
             name, parameters, children = found or ("", {}, [])
-            order.append((name, parameters, len(children), where))
+            order.append((name, parameters, len(children)))
             stack.extend((child, trail.child(f".children[{i}]")) for i, child in reversed(list(enumerate(children))))
         built: list[Node] = []
-        for name, parameters, count, where in reversed(order):
-            children = tuple(built.pop() for _ in range(count))
-            built.append(Node(name, parameters, children, where))
+        for name, parameters, count in reversed(order):
+            built.append(Node(task=name, parameters=parameters, children=[built.pop() for _ in range(count)]))
         return built[0]
 
 

@@ -15,11 +15,11 @@ from dataclasses import dataclass
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.lookup import default_top
 from thinknet_dsl.verify.crosscheck import CrossCheck, cross_check
-from thinknet_dsl.verify.decompose import MAX_WORK, Grammar, Parse, check_tree, parse_sequence
+from thinknet_dsl.verify.decompose import MAX_WORK, Parse, check_tree, parse_sequence
 from thinknet_dsl.verify.execute import Execution, execute, step_where
 from thinknet_dsl.verify.findings import Finding, Where
-from thinknet_dsl.verify.objects import Objects
-from thinknet_dsl.verify.plan import JSON, Node, PlanFile, Step, leaves, walk
+from thinknet_dsl.verify.plan import JSON, Node, PlanFile, Step, walk
+from thinknet_dsl.verify.problem import ProblemContext
 
 SHAPE_VERSION = 1
 """The version of the `--json` shape; it changes only when a key changes meaning or goes away."""
@@ -89,32 +89,32 @@ def _disagreement(execution: Execution, cross: CrossCheck) -> Finding:
 
 
 def verify(
-    kb: ir.KnowledgeBase,
-    problem: ir.Problem,
+    context: ProblemContext,
     plan: PlanFile,
     top: str | None = None,
     *,
     second_opinion: bool = True,
     limit: int = MAX_WORK,
 ) -> Report:
-    """Every check of `plan` in `problem`; `top` (default: the problem's task) is the task a bare sequence decomposes.
+    """Every check of `plan` in the context's problem; `top` (default: the problem's task) is the task a bare
+    sequence decomposes.
 
     Raises `DecompositionLimit` when explaining a bare sequence would take more than `limit` parser moves."""
-    objects, grammar = Objects(kb, problem), Grammar(kb)
+    kb, problem = context.kb, context.problem
     steps = plan.flat(kb.tasks)
-    execution = execute(kb, problem, steps, objects)
+    execution = execute(context, steps)
     findings = list(execution.findings)
-    cross = cross_check(kb, problem, execution) if second_opinion else None
+    cross = cross_check(context, execution) if second_opinion else None
     if cross is not None and not cross.agrees(execution):
         findings.append(_disagreement(execution, cross))
     parse = None
     top = top or default_top(kb, problem)
     if plan.roots is not None:
-        findings += check_tree(kb, plan.roots, problem, plan.forest, grammar, leaves=plan.sequence is not None)
+        findings += check_tree(context, plan.roots, plan.forest, leaves=plan.sequence is not None)
         if plan.sequence is not None:
-            findings += _same_steps(plan.sequence, leaves(plan.roots, kb.tasks))
+            findings += _same_steps(plan.sequence, plan.leaves(kb.tasks))
     elif top is not None:
-        parse = parse_sequence(kb, top, steps, problem, limit, grammar)
+        parse = parse_sequence(context, top, steps, limit)
         if parse.tree is None:
             findings.append(_no_decomposition(parse, steps, kb))
     return Report(plan, problem.name, top, execution, cross, parse, tuple(findings))
@@ -128,10 +128,10 @@ def tree_json(node: Node, kb: ir.KnowledgeBase) -> dict[str, JSON]:
     built: list[dict[str, JSON]] = []  # in reversed pre-order, a node's children are built just before it
     for item in reversed(list(walk([node]))):
         kids = [built.pop() for _ in item.children]
-        if item.name in kb.tasks or kids:
-            built.append({"task": item.name, "parameters": dict(item.parameters), "children": kids})
+        if item.task in kb.tasks or kids:
+            built.append({"task": item.task, "parameters": dict(item.parameters), "children": kids})
         else:
-            built.append({"action": item.name, "parameters": dict(item.parameters)})
+            built.append({"action": item.task, "parameters": dict(item.parameters)})
     return built[0]
 
 
