@@ -33,6 +33,7 @@ from thinknet_dsl.runtime.feedback import FEEDBACK_START
 from thinknet_dsl.runtime.repair import expand_and_repair
 from thinknet_dsl.runtime.runfile import RunFile, locate
 from thinknet_dsl.verify.plan import read_plan
+from thinknet_dsl.verify.problem import ProblemContext
 
 ROOT = Path(__file__).parent.parent
 ASSEMBLY = ROOT / "examples" / "assembly.tnet"
@@ -74,7 +75,7 @@ class Flawed:
     name = "flawed"
 
     def __init__(self, kb: ir.KnowledgeBase) -> None:
-        self.offline = create_llm("offline", kb=kb, problem="desk_lamp")
+        self.offline = create_llm("offline", context=ProblemContext.named(kb, "desk_lamp"))
         self.faulty = True
 
     async def complete(self, request: Request) -> Reply:
@@ -114,10 +115,11 @@ def test_after_every_exchange_the_file_and_its_journal_read_as_the_run(
         checked.append(len(run.exchanges) + len(run.failures))
 
     async def go() -> Run:
-        llm = Flawed(assembly) if spec == "flawed" else create_llm(spec, kb=assembly, problem=problem)
-        run = start_run(assembly, problem, spec)
+        context = ProblemContext.named(assembly, problem)
+        llm = Flawed(assembly) if spec == "flawed" else create_llm(spec, context=context)
+        run = start_run(context, spec)
         limits = Limits(max_calls=calls, retries=1)
-        await expand_and_repair(assembly, run, llm, rounds=2, limits=limits, progress=progress)
+        await expand_and_repair(context, run, llm, rounds=2, limits=limits, progress=progress)
         return run
 
     run = asyncio.run(go())
@@ -183,7 +185,7 @@ class Slow:
     after another); it counts the requests."""
 
     def __init__(self, kb: ir.KnowledgeBase) -> None:
-        self.offline = create_llm("offline", kb=kb, problem="desk_lamp")
+        self.offline = create_llm("offline", context=ProblemContext.named(kb, "desk_lamp"))
         self.step = 0.0
         self.count = 0
         self.lock = threading.Lock()

@@ -31,9 +31,9 @@ from thinknet_dsl.llm.base import LLM, Reply, Request, request_key
 from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
 from thinknet_dsl.llm.spec import LLMSpec
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.lookup import find_problem
 from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.plan import show_call
+from thinknet_dsl.verify.problem import ProblemContext
 
 FAULTS = ("count", "alias", "arity", "extra", "missing", "json", "recursion")
 DEFAULT_RATE = 0.3
@@ -294,8 +294,6 @@ class Noisy:
         await self.inner.aclose()
 
 
-def wrap(inner: LLM, *, spec: LLMSpec, kb: ir.KnowledgeBase, problem: str) -> Noisy:
-    """The `noisy:` scheme's factory: `inner` (the backend of the spec it wraps) perturbed for `problem` of `kb`."""
-    found = find_problem(kb, problem)
-    assert found is not None
-    return Noisy(inner, kb, found, settings(spec), spec.text)
+def wrap(inner: LLM, *, spec: LLMSpec, context: ProblemContext) -> Noisy:
+    """The `noisy:` scheme's factory: `inner` (the backend it wraps) perturbed for the problem of `context`."""
+    return Noisy(inner, context.kb, context.problem, settings(spec), spec.text)

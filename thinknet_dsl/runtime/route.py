@@ -15,10 +15,11 @@ from thinknet_dsl.llm.base import LLM
 from thinknet_dsl.llm.spec import LLMSpec
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime.schemes import create_llm
+from thinknet_dsl.verify.problem import ProblemContext
 
 
 def planner_llms(
-    kb: ir.KnowledgeBase, spec: LLMSpec, *, problem: str, templates: Path | None = None, **options: Any
+    kb: ir.KnowledgeBase, spec: LLMSpec, *, context: ProblemContext, templates: Path | None = None, **options: Any
 ) -> dict[str, LLM]:
     """The LLM of each task word whose planner group or manager names a model of its own."""
     if not spec.scheme.routed:
@@ -29,8 +30,6 @@ def planner_llms(
     for model, tasks in owners:
         if model:
             if model not in by_model:
-                by_model[model] = create_llm(
-                    spec.routed_to(model), kb=kb, problem=problem, templates=templates, **options
-                )
+                by_model[model] = create_llm(spec.routed_to(model), context=context, templates=templates, **options)
             routes.update((ref.name, by_model[model]) for ref in tasks)
     return routes

@@ -10,7 +10,7 @@ from typing import Any
 from thinknet_dsl.llm.base import LLM
 from thinknet_dsl.llm.schemes import Scheme, register
 from thinknet_dsl.llm.spec import LLMSpec, make_llm
-from thinknet_dsl.model import ir
+from thinknet_dsl.verify.problem import ProblemContext
 
 register(
     Scheme(
@@ -36,8 +36,7 @@ register(
 )
 
 
-def create_llm(
-    spec: LLMSpec | str, *, kb: ir.KnowledgeBase, problem: str, templates: Path | None = None, **options: Any
-) -> LLM:
-    """The backend `spec` names, for `problem` of `kb` (`offline`, `noisy:` and any other registered scheme)."""
-    return make_llm(spec, context={"kb": kb, "problem": problem, "templates": templates}, **options)
+def create_llm(spec: LLMSpec | str, *, context: ProblemContext, templates: Path | None = None, **options: Any) -> LLM:
+    """The backend `spec` names, for the problem of `context` (`offline`, `noisy:` and any other
+    registered scheme: a factory that declares `context` or `templates` is given them)."""
+    return make_llm(spec, context={"context": context, "templates": templates}, **options)
