@@ -29,7 +29,6 @@ from thinknet_dsl.llm.replay import Replay
 from thinknet_dsl.model import ir
 from thinknet_dsl.runtime import Exchange, Failure, Limits, Run, RunFileError, TaskNode, create_llm, start_run
 from thinknet_dsl.runtime.expand import Status
-from thinknet_dsl.runtime.feedback import FEEDBACK_START
 from thinknet_dsl.runtime.repair import expand_and_repair
 from thinknet_dsl.runtime.runfile import RunFile, locate
 from thinknet_dsl.verify.plan import read_plan
@@ -79,7 +78,7 @@ class Flawed:
         self.faulty = True
 
     async def complete(self, request: Request) -> Reply:
-        prompt = request.messages[0].content.split(FEEDBACK_START, 1)[0]
+        prompt = request.messages[0].content  # feedback and all: offline answers the node's own prompt
         value = json.loads((await self.offline.complete(Request((Message("user", prompt),)))).text)
         mounts = [s for s in value["subtask_sequence"] if s["action"] == "AssembleParts"]
         if self.faulty and len(mounts) >= 2:
@@ -343,7 +342,7 @@ def test_every_reader_applies_a_left_journal(tmp_path: Path) -> None:
     assert repr(replay).endswith("2 exchanges)")
     plan, problems = read_plan(out)  # `tnetc verify run.json`, `tnetc simulate`, `tnetc test`
     assert problems == [] and plan is not None
-    assert [n.name for n in plan.roots[0].children] == ["T", "T", "T"]
+    assert [n.task for n in plan.roots[0].children] == ["T", "T", "T"]
     journal.journal_path(out).write_text("{", encoding="utf-8")  # cut: only the header was begun
     assert repr(Replay(out)).endswith("0 exchanges)")
 
