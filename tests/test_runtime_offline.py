@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -148,3 +149,26 @@ def test_offline_with_a_tight_call_bound_stops_cleanly(assembly: ir.KnowledgeBas
         "node `LOAD/4:PlanAssembly/2:AssembleParts` was not expanded: "
         "the run reached its bound of 2 LLM calls (raise the call limit)"
     ]
+
+
+@pytest.mark.extra("planners")
+@pytest.mark.parametrize("spec, calls", [("offline", 1000), ("offline", 3), ("noisy:offline?rate=0.5&seed=3", 1000)])
+def test_each_progress_report_counts_the_tree_and_the_tokens_as_they_are(
+    assembly: ir.KnowledgeBase, spec: str, calls: int
+) -> None:
+    """The engine keeps its counts as running totals: each report must still equal a count of the tree."""
+    context = ProblemContext.named(assembly, "desk_lamp")
+    reports = []
+
+    def progress(run: Run, status) -> None:
+        states = Counter(node.status for node, _, _ in run.walk())
+        counted = (states["expanded"], states["leaf"], states["pending"], states["failed"], run.tokens)
+        reports.append(counted == (status.expanded, status.leaves, status.pending, status.failed, status.tokens))
+
+    async def go() -> Run:
+        llm = create_llm(spec, context=context)
+        return await expand(context, start_run(context, spec), llm, limits=Limits(max_calls=calls), progress=progress)
+
+    run = asyncio.run(go())
+    assert reports and all(reports) and len(reports) == len(run.exchanges) + len(run.failures)
+    assert any(n.status == "failed" for n, _, _ in run.walk()) == (calls == 3 or not run.complete)

@@ -91,20 +91,21 @@ class _Engine:
         self.calls = len(run.exchanges)
         self.in_flight = 0
         self.began = time.perf_counter()
+        # Kept as running totals, so that a report costs the same after the 1,000th call as after the 1st.
+        self.tokens = run.tokens
+        self.states = Counter(node.status for node, _, _ in run.walk())
 
     def budget(self) -> str | None:
         """Why no further call may be made, or None."""
         if self.calls >= self.limits.max_calls:
             return f"the run reached its bound of {self.limits.max_calls} LLM calls (raise the call limit)"
-        if self.limits.max_tokens is not None and self.run.tokens >= self.limits.max_tokens:
-            return (
-                f"the run used {self.run.tokens} tokens, its bound is {self.limits.max_tokens} (raise the token limit)"
-            )
+        if self.limits.max_tokens is not None and self.tokens >= self.limits.max_tokens:
+            return f"the run used {self.tokens} tokens, its bound is {self.limits.max_tokens} (raise the token limit)"
         return None
 
     def stop(self, node: TaskNode, path: str, reason: str) -> None:
         """Fail `node` because a bound was hit; the run records each bound's `reason` once."""
-        node.status = "failed"
+        self.settle(node, "failed")
         node.findings = [Remark(message=f"node `{path}` was not expanded: {reason}")]
         if reason not in self.run.stopped:
             self.run.stopped.append(reason)
@@ -121,7 +122,14 @@ class _Engine:
             **fields,
         )
         self.run.exchanges.append(exchange)
+        self.tokens += reply.usage.prompt_tokens + reply.usage.completion_tokens
         return exchange
+
+    def settle(self, node: TaskNode, status: str) -> None:
+        """Give `node` its new `status`, keeping the count of nodes by status."""
+        self.states[node.status] -= 1
+        self.states[status] += 1
+        node.status = status
 
     def since(self, moment: float) -> float:
         return round(moment - self.began, 6)
@@ -129,7 +137,7 @@ class _Engine:
     def report(self) -> None:
         if self.progress is None:
             return
-        states = Counter(node.status for node, _, _ in self.run.walk())
+        states = self.states
         self.progress(
             self.run,
             Status(
@@ -139,7 +147,7 @@ class _Engine:
                 failed=states["failed"],
                 in_flight=self.in_flight,
                 calls=self.calls,
-                tokens=self.run.tokens,
+                tokens=self.tokens,
                 elapsed_s=self.since(time.perf_counter()),
             ),
         )
@@ -177,7 +185,8 @@ class _Engine:
                     started_s=self.since(started),
                 )
                 self.run.failures.append(failure)
-                node.status, node.findings = "failed", [Remark(message=f"node `{path}`: the LLM call failed: {error}")]
+                self.settle(node, "failed")
+                node.findings = [Remark(message=f"node `{path}`: the LLM call failed: {error}")]
                 self.report()
                 return
             self.in_flight -= 1
@@ -205,9 +214,11 @@ class _Engine:
                     )
                     for c in validation.children
                 ]
-                node.status, node.findings = "expanded", validation.notes
+                self.states.update(child.status for child in node.children)
+                self.settle(node, "expanded")
+                node.findings = validation.notes
             elif attempt > self.limits.retries:
-                node.status = "failed"
+                self.settle(node, "failed")
                 node.findings = [f.under(f"node `{path}` (after {attempt} attempts): ") for f in validation.findings]
             self.report()  # once the node reflects the exchange, so that a save of the run holds both
             if node.status != "pending":
