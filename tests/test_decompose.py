@@ -312,14 +312,14 @@ def _expand(draw: st.DrawFn, pattern: ir.Pattern, shallow: bool) -> list[ir.Word
 
 def _derive(draw: st.DrawFn, kb: ir.KnowledgeBase, problem: ir.Problem, name: str, values: dict, depth: int) -> Node:
     """A random decomposition of `name`; deep down, the first sequence and option (never recursive here)."""
-    word = kb.word(name)
+    word = kb.task_word(name)
     if isinstance(word, ir.Action):
         return Node(task=name, parameters=values)
     shallow = depth >= MAX_DEPTH
     pattern = word.sequences[0] if shallow else draw(st.sampled_from(word.sequences))
     children = []
     for pattern_word in _expand(draw, pattern, shallow):
-        callee = kb.word(pattern_word.call.name)
+        callee = kb.task_word(pattern_word.call.name)
         bound = bind_arguments(callee.name, callee.params, pattern_word.call.args).values
         kid: dict[str, str] = {}
         for param in callee.params:

@@ -135,7 +135,7 @@ def test_arity_drops_a_required_parameter_or_adds_an_unknown_one(stack: ir.Knowl
         differ = [(s, o) for s, o in zip(steps, STEPS, strict=True) if s != o]
         assert len(differ) == 1
         step, original = differ[0]
-        word = stack.word(step["action"])
+        word = stack.task_word(step["action"])
         assert word is not None
         known = {p.name for p in word.params}
         dropped, added = set(original["parameters"]) - set(step["parameters"]), set(step["parameters"]) - known

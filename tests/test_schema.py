@@ -167,7 +167,7 @@ def test_every_example_in_examples_validates_against_its_schema():
     for path in files:
         kb = load(path).kb
         for example in kb.examples:
-            steps = [calls.step_of(c.name, kb.word(c.name).params, c.args) for c in example.output]
+            steps = [calls.step_of(c.name, kb.task_word(c.name).params, c.args) for c in example.output]
             errors = list(validator(kb, example.task.name).iter_errors(reply(*steps)))
             assert not errors, (path.name, example.name, [e.message for e in errors])
             checked += 1

@@ -111,7 +111,7 @@ def assert_valid_tree(kb: ir.KnowledgeBase, node: dict) -> None:
     match = compile_patterns(task.sequences).match(names)
     assert match is not None, (task.name, names)
     for word, child in zip(match.words, node["children"], strict=True):
-        callee = kb.word(word.call.name)
+        callee = kb.task_word(word.call.name)
         for param, value in bind_arguments(callee.name, callee.params, word.call.args).values.items():
             if isinstance(value, ir.ObjectValue) and value.name in node["parameters"]:
                 assert child["parameters"][param] == node["parameters"][value.name]

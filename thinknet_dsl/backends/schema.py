@@ -25,12 +25,12 @@ def subtask_description(kb: ir.KnowledgeBase, subtask: ir.Subtask) -> str:
     """The per-parent override of a subtask's description, else the subtask's own doc."""
     if subtask.description is not None:
         return subtask.description
-    word = kb.word(subtask.name)
+    word = kb.task_word(subtask.name)
     return word.doc if word else ""
 
 
 def subtask_params(kb: ir.KnowledgeBase, name: str) -> tuple[ir.Param, ...]:
-    word = kb.word(name)
+    word = kb.task_word(name)
     return word.params if word else ()
 
 

@@ -443,5 +443,5 @@ def _entry(kb: ir.KnowledgeBase, word: ir.TaskWord, is_planner: bool, planner: s
 def _subtask_text(kb: ir.KnowledgeBase, subtask: ir.Subtask) -> str:
     if subtask.description is not None:
         return subtask.description
-    own = kb.word(subtask.name)
+    own = kb.task_word(subtask.name)
     return own.doc if own else ""

@@ -225,7 +225,7 @@ def missing_subtask_description(kb: ir.KnowledgeBase) -> Iterator[Diagnostic]:
     """
     for task in kb.tasks.values():
         for subtask in task.subtasks:
-            word = kb.word(subtask.name)
+            word = kb.task_word(subtask.name)
             if word is not None and not (subtask.description or "").strip() and not word.doc.strip():
                 yield Diagnostic(
                     "TN605",

@@ -384,7 +384,7 @@ class KnowledgeBase(Node):
     examples: tuple[Example, ...] = ()
     tests: dict[str, Test] = {}
 
-    def word(self, name: str) -> TaskWord | None:
+    def task_word(self, name: str) -> TaskWord | None:
         """The action or task called `name`, if any."""
         return self.actions.get(name) or self.tasks.get(name)
 

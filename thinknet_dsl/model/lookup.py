@@ -51,7 +51,7 @@ def default_top(kb: ir.KnowledgeBase, problem: ir.Problem) -> str | None:
 
 def start_values(kb: ir.KnowledgeBase, problem: ir.Problem, task: str) -> dict[str, ir.LiteralValue]:
     """The arguments the problem's `task` line gives `task` (none if the line calls another word)."""
-    start, word = problem.start, kb.word(task)
+    start, word = problem.start, kb.task_word(task)
     if start is None or word is None or start.name != task:
         return {}
     return {name: plain_value(value) for name, value in bind_arguments(task, word.params, start.args).values.items()}

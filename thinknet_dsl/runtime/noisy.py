@@ -166,7 +166,7 @@ class _Faults:
         index = self.rng.randrange(len(steps))
         step = steps[index]
         shown = self._show(index, step)
-        word = self.kb.word(step["action"])
+        word = self.kb.task_word(step["action"])
         required = [p.name for p in (word.params if word else ()) if p.default is None and p.name in step["parameters"]]
         if required and self.rng.random() < 0.5:
             key = self.rng.choice(required)

@@ -78,7 +78,7 @@ class Offline:
         return f"Offline({sum(map(len, self._answers.values()))} answers)"
 
     def _child_values(self, child: Node, word: ir.Word, parent: dict[str, Any], place: str) -> dict[str, Any]:
-        decl = self.kb.word(child.task)
+        decl = self.kb.task_word(child.task)
         assert decl is not None
         bound = {b.param: b for b in pattern_bindings(self.kb, word)}
         objects = {k: v for k, v in child.parameters.items() if v is not None}

@@ -114,7 +114,7 @@ class ReplyValidator:
         result.steps = len(steps) + len(problems)
         clean = set()  # the children whose parameters fit
         for index, action, parameters in steps:
-            word = self.kb.word(action)
+            word = self.kb.task_word(action)
             if word is not None and action in possible:
                 found = len(result.findings)
                 result.children.append(Child(action, self._parameters(index, word, parameters, result)))

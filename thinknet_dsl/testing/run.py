@@ -117,7 +117,7 @@ class Options:
 
 def call_values(kb: ir.KnowledgeBase, call: ir.Call) -> dict[str, JSON]:
     """The arguments a call of a test gives, by parameter name."""
-    word = kb.word(call.name)
+    word = kb.task_word(call.name)
     params = word.params if word is not None else ()
     return {name: plain_value(value) for name, value in bind_arguments(call.name, params, call.args).values.items()}
 
@@ -164,7 +164,7 @@ class _Matcher:
     def matches(self, call: ir.Call, step: Step) -> bool:
         if call.name != step.action:
             return False
-        word = self.kb.word(call.name)
+        word = self.kb.task_word(call.name)
         defaults = {p.name: p.default for p in word.params} if word is not None else {}
         for name, wanted in call_values(self.kb, call).items():
             given = step.parameters.get(name, defaults.get(name))

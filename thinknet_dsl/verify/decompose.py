@@ -93,7 +93,7 @@ class _TreeChecker:
 
     def bind(self, node: Node, path: str, report: bool) -> Bound:
         """The node's parameters checked against its word; its findings kept when `report`."""
-        word = self.grammar.kb.word(node.task)
+        word = self.grammar.kb.task_word(node.task)
         if word is None:
             if report:
                 help = did_you_mean(node.task, [*self.grammar.kb.tasks, *self.grammar.kb.actions])
@@ -117,7 +117,7 @@ class _TreeChecker:
 
     def children(self, node: Node, path: str, bound: Bound, kids: Sequence[tuple[str, Bound]]) -> None:
         kb, where = self.grammar.kb, node_where(path)
-        word = kb.word(node.task)
+        word = kb.task_word(node.task)
         if isinstance(word, ir.Action):
             if node.children:
                 message = f"`{node.task}` is an action: it has no subtasks, but the node has {len(node.children)}"

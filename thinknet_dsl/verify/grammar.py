@@ -63,7 +63,7 @@ def slots(kb: ir.KnowledgeBase, word: ir.TaskWord) -> tuple[str, ...]:
 def pattern_bindings(kb: ir.KnowledgeBase, word: ir.Word) -> tuple[Binding, ...]:
     """What pattern word `word` binds of its callee's parameters: each to a parameter of the pattern's
     task or to a literal (`_` binds nothing)."""
-    callee = kb.word(word.call.name)
+    callee = kb.task_word(word.call.name)
     if callee is None:
         return ()
     values = bind_arguments(callee.name, callee.params, word.call.args).values
@@ -84,7 +84,7 @@ class Grammar:
 
     def slots(self, name: str) -> tuple[str, ...]:
         if name not in self._slots:
-            word = self.kb.word(name)
+            word = self.kb.task_word(name)
             self._slots[name] = slots(self.kb, word) if word else ()
         return self._slots[name]
 

@@ -187,7 +187,7 @@ class Domain:
         if start is None:
             return []
         target = self.tasks.get(start.name) or self.actions.get(start.name)
-        word = self.kb.word(start.name)
+        word = self.kb.task_word(start.name)
         if target is None or word is None:
             return [
                 Diagnostic(

@@ -187,7 +187,7 @@ class _TaskCompiler:
             aux = self._auxiliary(item)
             return Step(aux.name, tuple(var.name for var in aux.params), item.span)
         call = item.call
-        word = self.kb.word(call.name)
+        word = self.kb.task_word(call.name)
         if word is None:
             raise BackendError(f"{item.span}: `{call.name}` is not declared; run `tnetc check`")
         if isinstance(word, ir.Action) and not plannable(word):
@@ -238,7 +238,7 @@ class _TaskCompiler:
         params = tuple(var for name, var in self.params.items() if name in used)
         kind = "alt" if isinstance(node, ir.Choice) else "rep"
         name = self.task.name
-        while name in self.out.tasks or self.kb.word(name):  # never the name of a declared word
+        while name in self.out.tasks or self.kb.task_word(name):  # never the name of a declared word
             self.kinds[kind] += 1
             name = f"{self.task.name}__{kind}{self.kinds[kind]}"
         spec = self._declare(name, params, node.span, auxiliary=True)
