@@ -12,36 +12,37 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
-from collections.abc import Callable, Collection
-from importlib import metadata
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from pydantic import BaseModel, ConfigDict
-
-from thinknet_dsl import collector, fileio
-from thinknet_dsl.diagnostics import CODES, Diagnostic, has_errors
-from thinknet_dsl.model import ir
-from thinknet_dsl.model.resolve import display_path, load
-from thinknet_dsl.syntax.parse import grammar_text
+from thinknet_dsl import collector, compile_head, fileio
+from thinknet_dsl.diagnostics import Diagnostic, has_errors
+from thinknet_dsl.fingerprint import tool_fingerprint
 from thinknet_dsl.usercache import CacheFolder
+
+if TYPE_CHECKING:  # a cache hit that needs only the diagnostics loads neither the IR nor the parser
+    from thinknet_dsl.model import ir
 
 
 class Compilation:
     """A checked knowledge base. From the cache, the IR is read only when first asked for:
     `tnetc check` needs just the diagnostics. `files` are the files read as `.tnet` source (as
-    diagnostics name them): the only ones whose lines a report may quote."""
+    diagnostics name them): the only ones whose lines a report may quote. `digest` digests them
+    and their SHA-256 (`hashes`): the same digest, the same knowledge base."""
 
     def __init__(
         self,
         kb: ir.KnowledgeBase | Callable[[], ir.KnowledgeBase],
         diagnostics: list[Diagnostic],
         from_cache: bool = False,
-        files: Collection[str] = (),
+        hashes: Mapping[str, str] | None = None,
     ) -> None:
         self._kb = kb
         self.diagnostics = diagnostics
         self.from_cache = from_cache
-        self.files = frozenset(files)
+        self.files = frozenset(hashes or ())
+        self.digest = _digest(hashes or {})
 
     @property
     def kb(self) -> ir.KnowledgeBase:
@@ -54,30 +55,10 @@ class Compilation:
         return not has_errors(self.diagnostics)
 
 
-def _fingerprint() -> str:
-    """Changes whenever the tool or its grammar does, so old entries are never reused."""
-    try:
-        version = metadata.version("thinknet-dsl")
-    except metadata.PackageNotFoundError:
-        version = "dev"
-    code = Path(__file__).parent
-    stamps = sorted(f"{p.relative_to(code)}:{p.stat().st_mtime_ns}" for p in code.rglob("*.py"))
-    return hashlib.sha256("\n".join([version, grammar_text(), *stamps]).encode()).hexdigest()
-
-
-class _Head(BaseModel):
-    """An entry's small file: the SHA-256 of every file read, and the diagnostics."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
-
-    hashes: dict[str, str]
-    diagnostics: list[Diagnostic]
-
-
 def _entry_names(root: Path, project: Path | None) -> tuple[str, str]:
     """The entry's two files: the head (file hashes and diagnostics), and the IR."""
     where = f"{os.path.abspath(root)}\n{Path.cwd()}\n{project and os.path.abspath(project)}"
-    key = hashlib.sha256(f"{_fingerprint()}\n{where}".encode()).hexdigest()[:32]
+    key = hashlib.sha256(f"{tool_fingerprint()}\n{where}".encode()).hexdigest()[:32]
     return f"{key}.diagnostics.json", f"{key}.ir.json"
 
 
@@ -88,36 +69,30 @@ def _file_hash(path: str) -> str | None:
         return None
 
 
-def _digest(hashes: dict[str, str]) -> str:
+def _digest(hashes: Mapping[str, str]) -> str:
     return hashlib.sha256(repr(sorted(hashes.items())).encode()).hexdigest()
 
 
-def _read_head(folder: CacheFolder, name: str) -> _Head | None:
-    payload = folder.read(name)
-    if payload is None:
-        return None
-    try:
-        head = _Head.model_validate_json(payload)
-    except ValueError:  # signed by this user, yet malformed: a miss
-        return None
-    return head if all(d.code in CODES for d in head.diagnostics) else None
-
-
 def _lookup(folder: CacheFolder, names: tuple[str, str], root: Path, project: Path | None) -> Compilation | None:
-    head = _read_head(folder, names[0])
-    if head is None or any(_file_hash(path) != digest for path, digest in head.hashes.items()):
+    payload = folder.read(names[0])
+    head = compile_head.decode(payload) if payload is not None else None  # malformed, though signed: a miss
+    if head is None or any(_file_hash(path) != digest for path, digest in head[0].items()):
         return None
+    hashes, diagnostics = head
 
     def read_ir() -> ir.KnowledgeBase:
+        from thinknet_dsl.model import ir
+        from thinknet_dsl.model.resolve import load
+
         # Signed for these file hashes: an IR a run over other contents wrote meanwhile is a miss.
-        payload = folder.read(names[1], context=_digest(head.hashes))
+        payload = folder.read(names[1], context=_digest(hashes))
         with collector.paused():
             if payload is not None:
                 with contextlib.suppress(ValueError):  # signed by this user, yet malformed: resolve anew
                     return ir.KnowledgeBase.model_validate_json(payload, strict=True)
             return load(root, project=project).kb
 
-    return Compilation(read_ir, list(head.diagnostics), from_cache=True, files=head.hashes)
+    return Compilation(read_ir, diagnostics, from_cache=True, hashes=hashes)
 
 
 def _ir_json(kb: ir.KnowledgeBase) -> bytes | None:
@@ -138,7 +113,7 @@ def _store(folder: CacheFolder, names: tuple[str, str], hashes: dict[str, str], 
         folder.keep_out_of_git()
         if (body := _ir_json(compilation.kb)) is not None:
             folder.write(names[1], body, context=_digest(hashes))
-        folder.write(names[0], _Head(hashes=hashes, diagnostics=compilation.diagnostics).model_dump_json().encode())
+        folder.write(names[0], compile_head.encode(hashes, compilation.diagnostics))
     except OSError:
         pass  # a read-only or full disk costs speed, never correctness
 
@@ -146,17 +121,18 @@ def _store(folder: CacheFolder, names: tuple[str, str], hashes: dict[str, str], 
 def compile_file(path: Path, cache_dir: Path | None = None, project: Path | None = None) -> Compilation:
     """Parse, resolve and check `path` and its imports, read from the project rooted at `project`
     (default: `project.project_root(path)`); `cache_dir=None` disables caching."""
-    from thinknet_dsl.check import check
-
     entry = (CacheFolder(cache_dir), _entry_names(path, project)) if cache_dir else None
     if entry and (hit := _lookup(*entry, path, project)):
         return hit
+    from thinknet_dsl.check import check
+    from thinknet_dsl.model.resolve import display_path, load
+
     with collector.paused():
         resolution = load(path, project=project)
         read = display_path(path) in resolution.hashes
         diagnostics = resolution.diagnostics + (check(resolution.kb, resolution.broken_names) if read else [])
     diagnostics.sort(key=Diagnostic.sort_key)
-    compilation = Compilation(resolution.kb, diagnostics, files=resolution.hashes)
+    compilation = Compilation(resolution.kb, diagnostics, hashes=resolution.hashes)
     if entry and read:
         _store(*entry, resolution.hashes, compilation)
     return compilation

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 from thinknet_dsl import limits
-from thinknet_dsl.model.ir import Span
+from thinknet_dsl.span import Span
 
 
 class Severity(StrEnum):

@@ -16,7 +16,6 @@ import textwrap
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from importlib import resources
 
 from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
@@ -26,6 +25,7 @@ from thinknet_dsl import collector, limits
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
 from thinknet_dsl.project import printable, template_name_problem
+from thinknet_dsl.syntax.grammar import grammar_text
 from thinknet_dsl.syntax.lines import normalize
 
 _DECLARATION_LINE = re.compile(
@@ -674,10 +674,6 @@ _builder = _Builder()
 _bounds = _Bounds()
 _lock = threading.Lock()
 _parser: Lark | None = None
-
-
-def grammar_text() -> str:
-    return resources.files("thinknet_dsl").joinpath("grammar/tnet.lark").read_text(encoding="utf-8")
 
 
 def _lark() -> Lark:
