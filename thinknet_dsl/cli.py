@@ -86,7 +86,8 @@ def with_cache_options(command: Callable) -> Callable:
 def _compile(path: Path, cache_dir: Path | None, no_cache: bool, *, need_kb: bool = True):
     """The front end for one command; the IR then lives until exit, so the collector skips it.
 
-    `need_kb=False` (for `check`) leaves a cached IR unread: its diagnostics are all it needs."""
+    `need_kb=False` (for `check`) leaves a cached IR unread: its diagnostics are all it needs
+    (`_read_kb` reads it later)."""
     import gc
 
     from thinknet_dsl import collector
@@ -94,10 +95,21 @@ def _compile(path: Path, cache_dir: Path | None, no_cache: bool, *, need_kb: boo
 
     with collector.paused():
         compilation = compile_file(path, _cache_dir(cache_dir, no_cache), given_project())
-        if need_kb:
-            compilation.kb  # noqa: B018  (reads a cached IR now, while the collector is paused)
         gc.freeze()
+    if need_kb:
+        _read_kb(compilation)
     return compilation
+
+
+def _read_kb(compilation) -> None:
+    """Read a cached IR now, while the collector is paused, and freeze it: it lives until exit."""
+    import gc
+
+    from thinknet_dsl import collector
+
+    with collector.paused():
+        compilation.kb  # noqa: B018
+        gc.freeze()
 
 
 def _refuse_errors(compilation, outcome: str, fmt: str = "text", code: int | None = None) -> None:
@@ -126,10 +138,15 @@ def _usable(
     `problem`, when given); otherwise print why and exit."""
     compilation = _compile(file, cache_dir, no_cache)
     _refuse_errors(compilation, outcome, fmt, code)
+    _require_problem(file, compilation, problem)
+    return compilation
+
+
+def _require_problem(file: Path, compilation, problem: str | None) -> None:
+    """Exit unless FILE declares `problem` (when one is asked for)."""
     if problem is not None and problem not in compilation.kb.problems:
         hint = did_you_mean(problem, compilation.kb.problems)
         _fail(f"`{file}` declares no problem `{problem}`" + (f"; {hint}" if hint else ""))
-    return compilation
 
 
 def stdout_or_file(what: str) -> Callable:
@@ -239,10 +256,10 @@ def check(files: tuple[Path, ...], fmt: str, cache_dir: Path | None, no_cache: b
     sys.exit(EXIT_FINDINGS if has_errors(found) else EXIT_OK)
 
 
-def _emit_prompt(kb, out: Path, problem: str | None, templates: Path | None) -> list[Path]:
+def _emit_prompt(kb, out: Path, problem: str | None, templates: Path | None, manifest=None) -> list[Path]:
     from thinknet_dsl.backends.prompt import emit_prompts
 
-    return emit_prompts(kb, out, problem=problem, templates=templates)
+    return emit_prompts(kb, out, problem=problem, templates=templates, manifest=manifest)
 
 
 def _emit_schema(kb, out: Path, problem: str | None, templates: Path | None) -> list[Path]:
@@ -342,21 +359,49 @@ def compile_command(
             hint = did_you_mean(target, TARGETS)
             _fail(f"unknown target `{target}`" + (f"; {hint}" if hint else f" (choose from {', '.join(TARGETS)})"))
     check_outputs(folders=[out])
-    compilation = _usable(file, cache_dir, no_cache, "Nothing was written.", problem=problem)
+    compilation = _compile(file, cache_dir, no_cache, need_kb=False)
+    _refuse_errors(compilation, "Nothing was written.")
+    cache = _cache_dir(cache_dir, no_cache)
+    manifest = _prompt_manifest(out, templates, cache) if cache and "prompt" in targets else None
+    source = manifest.source_key(compilation.digest, problem) if manifest else ""
+    if manifest and set(targets) == {"prompt"} and manifest.current(source):  # the IR is not even read
+        _say_written(file, compilation, out, 0, manifest.unchanged)
+        return
+    _read_kb(compilation)
+    _require_problem(file, compilation, problem)
     from thinknet_dsl import output
     from thinknet_dsl.backends.errors import BackendError
 
     written: list[Path] = []
     for target in targets:
         try:
-            written += TARGETS[target](compilation.kb, out, problem, templates)
+            if target == "prompt":
+                written += _emit_prompt(compilation.kb, out, problem, templates, manifest)
+            else:
+                written += TARGETS[target](compilation.kb, out, problem, templates)
         except BackendError as error:
             _fail(str(error), EXIT_FINDINGS)
         except OSError as error:
             _fail(output.cannot_write(error.filename or out, error))
+    if manifest:
+        manifest.save(source)
+    _say_written(file, compilation, out, len(written), manifest.unchanged if manifest else 0)
+
+
+def _prompt_manifest(out: Path, templates: Path | None, cache_dir: Path):
+    """What the last prompt compile wrote into `out`, kept in the cache."""
+    from thinknet_dsl.backends.manifest import Manifest
+    from thinknet_dsl.usercache import CacheFolder
+
+    return Manifest(out, CacheFolder(cache_dir), templates)
+
+
+def _say_written(file: Path, compilation, out: Path, written: int, unchanged: int) -> None:
+    """`Wrote N file(s) to OUT (M unchanged; K warning(s): ...).`"""
     warnings = len(compilation.diagnostics)
-    note = f" ({warnings} warning(s): run `tnetc check {file}`)" if warnings else ""
-    click.echo(f"Wrote {len(written)} file(s) to {out}{note}.", err=True)
+    notes = [f"{unchanged} unchanged"] if unchanged else []
+    notes += [f"{warnings} warning(s): run `tnetc check {file}`"] if warnings else []
+    click.echo(f"Wrote {written} file(s) to {out}" + (f" ({'; '.join(notes)})" if notes else "") + ".", err=True)
 
 
 @main.command(name="import")

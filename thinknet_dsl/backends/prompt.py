@@ -12,12 +12,12 @@ its examples."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import traceback
 from collections.abc import Callable
 from functools import cached_property, lru_cache
-from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Any
@@ -27,6 +27,7 @@ from jinja2.loaders import split_template_path
 from jinja2.sandbox import SandboxedEnvironment
 
 from thinknet_dsl.backends.errors import BackendError
+from thinknet_dsl.backends.manifest import Manifest
 from thinknet_dsl.backends.sandbox import BoundedEnvironment, TemplateLimit
 from thinknet_dsl.backends.schema import (
     UnknownName,
@@ -35,10 +36,11 @@ from thinknet_dsl.backends.schema import (
     subtask_description,
     subtask_params,
 )
+from thinknet_dsl.backends.templates import shipped_folder
 from thinknet_dsl.diagnostics import did_you_mean
 from thinknet_dsl.fileio import read_text
 from thinknet_dsl.model import calls, ir, patterns
-from thinknet_dsl.output import make_folder, write_file
+from thinknet_dsl.output import make_folder
 from thinknet_dsl.project import printable, template_name_problem
 
 TASK_TEMPLATE = "task.j2"
@@ -82,7 +84,7 @@ class PackageTemplates(jinja2.BaseLoader):
     """The templates shipped in the package, found through `importlib.resources`."""
 
     def __init__(self, root: Traversable | None = None) -> None:
-        self.root = root or resources.files("thinknet_dsl") / "templates"
+        self.root = root or shipped_folder()
 
     def get_source(self, environment: jinja2.Environment, template: str) -> tuple[str, str, Callable[[], bool]]:
         path = self.root.joinpath(*split_template_path(template))  # no `..`: TemplateNotFound
@@ -436,43 +438,40 @@ class PromptEmitter:
 
     # ------------------------------------------------------------------ files
 
-    def emit_input(self, out: Path, task: str, input_json: str) -> Path:
-        path = out / f"{task}.json"
-        write_file(path, input_json + "\n")
-        return path
+    def made_from(self, task: str, data: dict, made_with: str) -> str:
+        """The digest of all the prompt and input JSON of `task` are made from: its template's
+        name, its input JSON `data`, the other template variables but the problem's, and
+        `made_with`, which stands for the rest (`_made_with`)."""
+        variables = {**self._task_context(task, data), "problem": None}
+        return hashlib.sha256(json.dumps([made_with, self.template_name(task), data, variables]).encode()).hexdigest()
 
-    def emit_prompt(self, out: Path, task: str, data: dict, input_json: str) -> Path:
-        path = out / f"{task}.prompt.txt"
-        write_file(path, self.prompt(task, data=data, input_json=input_json))
-        return path
+    def _made_with(self, manifest: Manifest) -> str:
+        """The digest of what every prompt is made from: tnetc, every template and the problem."""
+        return hashlib.sha256(json.dumps([manifest.made_with, self._problem_context]).encode()).hexdigest()
 
-    def emit_index(self, out: Path, entries: list[dict]) -> Path:
-        path = out / "index.json"
-        problem = self.problem.name if self.problem else None
-        index = {"domain": self.kb.domain.name, "problem": problem, "tasks": entries}
-        write_file(path, json.dumps(index, indent=2, ensure_ascii=False) + "\n")
-        return path
-
-    def emit(self, out: Path) -> list[Path]:
-        """Write the input JSON and prompt of every task word, and `index.json`; return the paths."""
+    def emit(self, out: Path, manifest: Manifest | None = None) -> list[Path]:
+        """Write the input JSON and prompt of every task word, and `index.json`; return the paths
+        written. With a `manifest` of the last compile into `out`, a task word made from what it
+        was made from then, whose files are as they were written, is not rendered again, and a file
+        that would be written with the bytes it holds is not rewritten."""
         make_folder(out)
-        paths: list[Path] = []
+        outputs = manifest or Manifest(out)
+        made_with = self._made_with(outputs) if outputs.keeps else ""
         entries: list[dict] = []
         for task in self.kb.tasks:
             data = self.input(task)
-            text = pretty_json(data)
-            written = [self.emit_input(out, task, text), self.emit_prompt(out, task, data, text)]
-            paths += written
-            entries.append(
-                {
-                    "task": task,
-                    "template": self.template_name(task),
-                    "input": written[0].name,
-                    "prompt": written[1].name,
-                }
-            )
-        paths.append(self.emit_index(out, entries))
-        return paths
+            names = (f"{task}.json", f"{task}.prompt.txt")
+            key = self.made_from(task, data, made_with) if outputs.keeps else ""
+            if not outputs.kept(task, key, names):
+                text = pretty_json(data)
+                outputs.write(names[0], text + "\n")
+                outputs.write(names[1], self.prompt(task, data=data, input_json=text))
+                outputs.made(task, key)
+            entries.append({"task": task, "template": self.template_name(task), "input": names[0], "prompt": names[1]})
+        problem = self.problem.name if self.problem else None
+        index = {"domain": self.kb.domain.name, "problem": problem, "tasks": entries}
+        outputs.write("index.json", json.dumps(index, indent=2, ensure_ascii=False) + "\n")
+        return outputs.written
 
 
 def thinknet_input(kb: ir.KnowledgeBase, task: str, values: dict | None = None) -> dict:
@@ -493,7 +492,13 @@ def render_prompt(
 
 
 def emit_prompts(
-    kb: ir.KnowledgeBase, out: Path, *, problem: str | None = None, templates: Path | None = None
+    kb: ir.KnowledgeBase,
+    out: Path,
+    *,
+    problem: str | None = None,
+    templates: Path | None = None,
+    manifest: Manifest | None = None,
 ) -> list[Path]:
-    """Write `<Task>.json`, `<Task>.prompt.txt` per task word and `index.json` into `out`."""
-    return PromptEmitter(kb, problem, templates).emit(out)
+    """Write `<Task>.json`, `<Task>.prompt.txt` per task word and `index.json` into `out`; return
+    the paths written (with a `manifest`, those that changed: `PromptEmitter.emit`)."""
+    return PromptEmitter(kb, problem, templates).emit(out, manifest)
