@@ -6,7 +6,6 @@ person can act on; `help` says how to fix it. Codes are never reused.
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import StrEnum
@@ -148,6 +147,8 @@ def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:
 
     Case is ignored: `pickpart` finds `PickPart` first, then `PikcPart` finds it by spelling.
     """
+    import difflib  # only for a misspelt name: a clean `tnetc check` never needs it
+
     by_lower: dict[str, str] = {}
     for candidate in candidates:
         by_lower.setdefault(candidate.lower(), candidate)

@@ -16,7 +16,6 @@ import json
 import os
 import re
 import stat
-import tempfile
 from itertools import accumulate
 from pathlib import Path
 from typing import Any
@@ -129,6 +128,8 @@ def write_atomic(path: str | Path, data: str | bytes, *, replace_links: bool = F
     path.parent.mkdir(parents=True, exist_ok=True)
     payload = data.encode("utf-8") if isinstance(data, str) else data
     final_mode = _ordinary_mode(path) if mode is None else mode
+    import tempfile  # not loaded by a run that writes nothing (a cached `tnetc check`)
+
     fd, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as out:

@@ -17,11 +17,8 @@ import errno
 import functools
 import hashlib
 import hmac
-import logging
 import os
-import secrets
 import stat
-import tempfile
 from pathlib import Path
 
 from thinknet_dsl.fileio import FileRefused, read_bytes, write_atomic
@@ -33,7 +30,8 @@ MAX_ENTRY_BYTES = 256 * 1024 * 1024
 #: How an entry's first line starts; the HMAC follows in hex, the payload on the next line.
 MAGIC = b"tnetc-cache-1 "
 
-log = logging.getLogger("thinknet_dsl.cache")
+#: The logger the cache warns on (logging is imported only to warn: a cached `tnetc check` never does).
+LOGGER = "thinknet_dsl.cache"
 
 
 def default_folder() -> Path | None:
@@ -111,6 +109,9 @@ def _make_key(path: Path) -> None:
     """A new random key in `path`, whole from the start: written to a unique temporary file (0600,
     `O_EXCL`, `O_NOFOLLOW`), then linked into place, which never replaces a key (or a link) that
     is already there."""
+    import secrets
+    import tempfile
+
     path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
     fd, temporary = tempfile.mkstemp(dir=path.parent, prefix=".key.")
     try:
@@ -125,7 +126,9 @@ def _make_key(path: Path) -> None:
 
 @functools.cache
 def _warn(why: str) -> None:
-    log.warning("tnetc: not using the cache: %s", why)
+    import logging
+
+    logging.getLogger(LOGGER).warning("tnetc: not using the cache: %s", why)
 
 
 class CacheFolder:

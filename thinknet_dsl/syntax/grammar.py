@@ -1,9 +1,14 @@
-"""The text of the `.tnet` grammar, apart from the parser so that reading it does not load lark."""
+"""The `.tnet` grammar file, apart from the parser so that reading it loads neither lark nor
+`importlib.resources` (a cached `tnetc check` reads it for the tool's fingerprint)."""
 
 from __future__ import annotations
 
-from importlib import resources
+import os
+
+#: The grammar, a file of the installed package.
+GRAMMAR_FILE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "grammar", "tnet.lark")
 
 
 def grammar_text() -> str:
-    return resources.files("thinknet_dsl").joinpath("grammar/tnet.lark").read_text(encoding="utf-8")
+    with open(GRAMMAR_FILE, encoding="utf-8") as grammar:
+        return grammar.read()
