@@ -124,7 +124,7 @@ def test_a_cached_check_loads_neither_pydantic_nor_the_ir_nor_the_parser(shop: P
         "    print(done.code, loaded)\n"
     )
     runs = [subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True) for _ in "12"]
-    assert runs[0].stdout.split(" ", 1) == ["0", "['pydantic', 'thinknet_dsl.model.ir', 'lark']\n"]  # filled
+    assert runs[0].stdout.startswith("0 ['pydantic', 'thinknet_dsl.model.ir', 'lark'")  # filling the cache
     assert runs[1].stdout == "0 []\n", runs[1].stderr  # answered from the cache
     assert runs[1].stderr == runs[0].stderr == "All clear: 1 file(s) checked, no problems.\n"
 

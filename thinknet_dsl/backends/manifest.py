@@ -86,11 +86,16 @@ class Manifest:
     def kept(self, task: str, key: str, names: Iterable[str]) -> bool:
         """Whether the files `names` of `task` were made from `key` and are as they were written;
         if so they are kept as they are."""
-        records = [(name, self._old_files.get(name)) for name in names]
-        if self._old_tasks.get(task) != key or not all(r and self._as_written(n, r) for n, r in records):
+        if self._old_tasks.get(task) != key:
             return False
+        records: dict[str, Record] = {}
+        for name in names:
+            record = self._old_files.get(name)
+            if record is None or not self._as_written(name, record):
+                return False
+            records[name] = record
         self._tasks[task] = key
-        self._files.update(records)  # type: ignore[arg-type]  (each record is there: checked above)
+        self._files.update(records)
         self.unchanged += len(records)
         return True
 
@@ -126,7 +131,7 @@ class Manifest:
             pass
 
     def _as_written(self, name: str, record: Record) -> bool:
-        return _status(os.path.join(self._folder, name)) == record[1:]  # not pathlib: 6,000 files in 0.1 s
+        return _status(os.path.join(self._folder, name)) == record[1:]  # not pathlib: 3 times faster
 
     def _read(self) -> tuple[str | None, dict[str, str], dict[str, Record]]:
         payload = self._cache.read(self._name) if self._cache is not None else None
