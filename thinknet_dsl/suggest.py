@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Iterable
 
 
@@ -11,6 +10,8 @@ def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:
 
     Case is ignored: `pickpart` finds `PickPart` first, then `PikcPart` finds it by spelling.
     """
+    import difflib  # only for a misspelt name: a clean `tnetc check` never needs it
+
     by_lower: dict[str, str] = {}
     for candidate in candidates:
         by_lower.setdefault(candidate.lower(), candidate)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
@@ -11,22 +12,28 @@ from thinknet_dsl import output
 from thinknet_dsl.backends.errors import BackendError
 from thinknet_dsl.backends.targets import Job
 from thinknet_dsl.backends.targets import targets as all_targets
-from thinknet_dsl.compiler.command import usable
+from thinknet_dsl.compiler import Compilation
+from thinknet_dsl.compiler.command import compiled, read_kb, require_problem, usable
 from thinknet_dsl.diagnostics import has_errors
 from thinknet_dsl.model.lookup import UnknownName
 from thinknet_dsl.shell import (
     EXIT_FINDINGS,
     EXIT_USAGE,
+    cache_folder,
     check_outputs,
     echo_diagnostics,
     emit_text,
     fail,
     is_io_failure,
+    refuse_errors,
     stdout_or_file,
     with_cache_options,
     write_output,
 )
 from thinknet_dsl.suggest import did_you_mean
+
+if TYPE_CHECKING:
+    from thinknet_dsl.backends.manifest import Manifest
 
 
 @click.command(name="compile")
@@ -67,8 +74,17 @@ def compile_command(
             hint = did_you_mean(name, known)
             fail(f"unknown target `{name}`" + (f"; {hint}" if hint else f" (choose from {', '.join(known)})"))
     check_outputs(folders=[out])
-    compilation = usable(file, cache_dir, no_cache, "Nothing was written.", problem=problem)
-    job = Job(compilation.kb, out, problem, templates)
+    compilation = compiled(file, cache_dir, no_cache, need_kb=False)
+    refuse_errors(compilation, "Nothing was written.")
+    cache = cache_folder(cache_dir, no_cache)
+    manifest = _prompt_manifest(out, templates, cache) if cache and "prompt" in targets else None
+    source = manifest.source_key(compilation.digest, problem) if manifest else ""
+    if manifest and set(targets) == {"prompt"} and manifest.current(source):  # the IR is not even read
+        _say_written(file, compilation, out, 0, manifest.unchanged)
+        return
+    read_kb(compilation)
+    require_problem(file, compilation, problem)
+    job = Job(compilation.kb, out, problem, templates, manifest)
     written: list[Path] = []
     for name in targets:
         try:
@@ -84,9 +100,25 @@ def compile_command(
             fail(output.cannot_write(error.filename or out, error))
         echo_diagnostics(emitted.diagnostics, files=compilation.kb.files)
         written += emitted.files
+    if manifest:
+        manifest.save(source)
+    _say_written(file, compilation, out, len(written), manifest.unchanged if manifest else 0)
+
+
+def _prompt_manifest(out: Path, templates: Path | None, cache_dir: Path) -> Manifest:
+    """What the last prompt compile wrote into `out`, kept in the cache."""
+    from thinknet_dsl.backends.manifest import Manifest
+    from thinknet_dsl.usercache import CacheFolder
+
+    return Manifest(out, CacheFolder(cache_dir), templates)
+
+
+def _say_written(file: Path, compilation: Compilation, out: Path, written: int, unchanged: int) -> None:
+    """`Wrote N file(s) to OUT (M unchanged; K warning(s): ...).`"""
     warnings = len(compilation.diagnostics)
-    note = f" ({warnings} warning(s): run `tnetc check {file}`)" if warnings else ""
-    click.echo(f"Wrote {len(written)} file(s) to {out}{note}.", err=True)
+    notes = [f"{unchanged} unchanged"] if unchanged else []
+    notes += [f"{warnings} warning(s): run `tnetc check {file}`"] if warnings else []
+    click.echo(f"Wrote {written} file(s) to {out}" + (f" ({'; '.join(notes)})" if notes else "") + ".", err=True)
 
 
 @click.command(name="import")

@@ -12,9 +12,13 @@ import pkgutil
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
+
+if TYPE_CHECKING:
+    from thinknet_dsl.backends.manifest import Manifest
 
 
 @dataclass(frozen=True)
@@ -25,6 +29,9 @@ class Job:
     out: Path
     problem: str | None = None
     templates: Path | None = None
+    #: What the last compile into `out` wrote (`backends.manifest`): a target that renders only
+    #: what changed reads and updates it; None renders everything.
+    manifest: Manifest | None = None
 
 
 @dataclass(frozen=True)

@@ -30,17 +30,29 @@ from thinknet_dsl.suggest import did_you_mean
 def compiled(path: Path, cache_dir: Path | None, no_cache: bool, *, need_kb: bool = True) -> Compilation:
     """The front end for one command; the IR then lives until exit, so the collector skips it.
 
-    `need_kb=False` (for `check`) leaves a cached IR unread: its diagnostics are all it needs."""
+    `need_kb=False` (for `check`) leaves a cached IR unread: its diagnostics are all it needs
+    (`read_kb` reads it later)."""
     import gc
 
     from thinknet_dsl import gcpause
 
     with gcpause.paused():
         compilation = compile_file(path, cache_folder(cache_dir, no_cache), given_project())
-        if need_kb:
-            compilation.kb  # noqa: B018  (reads a cached IR now, while the collector is paused)
         gc.freeze()
+    if need_kb:
+        read_kb(compilation)
     return compilation
+
+
+def read_kb(compilation: Compilation) -> None:
+    """Read a cached IR now, while the collector is paused, and freeze it: it lives until exit."""
+    import gc
+
+    from thinknet_dsl import gcpause
+
+    with gcpause.paused():
+        compilation.kb  # noqa: B018
+        gc.freeze()
 
 
 def usable(
@@ -57,10 +69,15 @@ def usable(
     `problem`, when given); otherwise print why and exit."""
     compilation = compiled(file, cache_dir, no_cache)
     refuse_errors(compilation, outcome, fmt, code)
+    require_problem(file, compilation, problem)
+    return compilation
+
+
+def require_problem(file: Path, compilation: Compilation, problem: str | None) -> None:
+    """Exit unless FILE declares `problem` (when one is asked for)."""
     if problem is not None and problem not in compilation.kb.problems:
         hint = did_you_mean(problem, compilation.kb.problems)
         fail(f"`{file}` declares no problem `{problem}`" + (f"; {hint}" if hint else ""))
-    return compilation
 
 
 @click.command()

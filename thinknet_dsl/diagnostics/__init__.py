@@ -10,7 +10,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from thinknet_dsl.diagnostics.codes import CODES, Severity
-from thinknet_dsl.model.ir import Span
+from thinknet_dsl.span import Span
 
 
 @dataclass(frozen=True)

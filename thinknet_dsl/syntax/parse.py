@@ -26,7 +26,7 @@ from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.lines import normalize
 from thinknet_dsl.model import ir
 from thinknet_dsl.project import printable, template_name_problem
-from thinknet_dsl.resources import data_folder
+from thinknet_dsl.syntax.grammar import grammar_text
 from thinknet_dsl.syntax.keywords import DECLARATION_LINE, NAMING
 
 _DECLARING = re.compile(rf"\b(?:{'|'.join(NAMING)})\s+(\w+)")
@@ -672,11 +672,6 @@ _builder = _Builder()
 _bounds = _Bounds()
 _lock = threading.Lock()
 _parser: Lark | None = None
-
-
-def grammar_text() -> str:
-    """The LALR grammar of the language, `grammar/tnet.lark`."""
-    return (data_folder("grammar") / "tnet.lark").read_text(encoding="utf-8")
 
 
 def _lark() -> Lark:
