@@ -14,11 +14,11 @@ from typing import NamedTuple
 
 import pytest
 
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.check import RULES, check
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import CODES
 from thinknet_dsl.model import ir
-from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.syntax.load import load
 
 EXAMPLES = sorted(Path(__file__).parent.parent.joinpath("examples").glob("*.tnet"))

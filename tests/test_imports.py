@@ -83,22 +83,22 @@ def test_the_contract_sees_lazy_relative_and_type_checking_imports(tmp_path: Pat
     source = tmp_path / "probe.py"
     source.write_text(
         "from typing import TYPE_CHECKING\n"
-        "from . import fileio\n"
+        "from .base import fileio\n"
         "from .model.ir import Span\n"
         "if TYPE_CHECKING:\n"
         "    from thinknet_dsl.check.context import Context\n"
         "def later():\n"
-        "    import thinknet_dsl.render\n"
-        "    from thinknet_dsl import limits\n",
+        "    import thinknet_dsl.diagnostics.render\n"
+        "    from thinknet_dsl.base import limits\n",
         encoding="utf-8",
     )
     found = _imported("thinknet_dsl.probe", source)
     assert found == {
-        "thinknet_dsl.fileio",
+        "thinknet_dsl.base.fileio",
         "thinknet_dsl.model.ir",
         "thinknet_dsl.check.context",
-        "thinknet_dsl.render",
-        "thinknet_dsl.limits",
+        "thinknet_dsl.diagnostics.render",
+        "thinknet_dsl.base.limits",
     }
     assert _cycles("abc", {"a": "b", "b": "c", "c": "a"}.__getitem__) == [["a", "b", "c"]]
     assert _cycles("abc", {"a": "b", "b": "c", "c": ""}.__getitem__) == []
@@ -156,7 +156,6 @@ def test_every_part_is_on_one_layer_of_the_import_rule() -> None:
 def test_imports_point_down_the_layers_of_the_import_rule() -> None:
     layers = _layers()
     level = {part: index for index, layer in enumerate(layers) for part in layer}
-    bottom = layers[0]
     wrong = [
         f"{module} -> {imported}"
         for module, imports in IMPORTS.items()
@@ -165,7 +164,6 @@ def test_imports_point_down_the_layers_of_the_import_rule() -> None:
         if imported != ROOT
         and _part(imported) != _part(module)
         and level[_part(imported)] >= level[_part(module)]
-        and not (_part(module) in bottom and _part(imported) in bottom)
     ]
     assert not wrong, "imports that do not point down docs/architecture.md's layers:\n" + "\n".join(wrong)
 

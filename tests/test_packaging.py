@@ -15,8 +15,8 @@ import pytest
 
 import thinknet_dsl
 from thinknet_dsl.backends.prompt import emit_prompts
+from thinknet_dsl.base.resources import data_folder
 from thinknet_dsl.compiler import compile_file
-from thinknet_dsl.resources import data_folder
 
 ROOT = Path(__file__).resolve().parent.parent
 ASSEMBLY = ROOT / "examples" / "assembly.tnet"
@@ -86,7 +86,7 @@ def test_a_wheel_installed_outside_the_checkout_compiles_prompts(tmp_path: Path)
     env = {**os.environ, "PYTHONPATH": str(site)}
     where = run(
         "-c",
-        "import thinknet_dsl, thinknet_dsl.resources as r; "
+        "import thinknet_dsl, thinknet_dsl.base.resources as r; "
         "print(thinknet_dsl.__file__, r.data_folder('grammar'), r.data_folder('templates'), sep='\\n')",
         cwd=work,
         env=env,

@@ -18,12 +18,12 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from thinknet_dsl.compiler import head as cache_head
+from thinknet_dsl.base.span import Span
+from thinknet_dsl.base.usercache import MAGIC, CacheFolder
 from thinknet_dsl.cli import main
+from thinknet_dsl.compiler import head as cache_head
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import Severity
-from thinknet_dsl.span import Span
-from thinknet_dsl.usercache import MAGIC, CacheFolder
 
 SHOP = """\
 domain shop "A workbench."

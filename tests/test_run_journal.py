@@ -21,7 +21,7 @@ import pytest
 from click.testing import CliRunner
 from openai_stub import OpenAIStub, Step, reply
 
-from thinknet_dsl import journal
+from thinknet_dsl.base import journal
 from thinknet_dsl.cli import main
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.llm import Message, Reply, Request
@@ -278,7 +278,7 @@ def test_a_cut_last_line_is_ignored_with_a_warning(tmp_path: Path, caplog: pytes
     whole = path.read_bytes()
     before_last = whole[: whole.rstrip(b"\n").rfind(b"\n") + 1]
     path.write_bytes(whole[:-25])  # the kill came while the last change was being written
-    caplog.set_level(logging.WARNING, logger="thinknet_dsl.journal")
+    caplog.set_level(logging.WARNING, logger="thinknet_dsl.base.journal")
     loaded = Run.load(out)
     assert "run.json.journal:5: the journal's last line is cut short" in caplog.text and "it is ignored" in caplog.text
     path.write_bytes(before_last)
@@ -291,7 +291,7 @@ def test_a_journal_of_an_earlier_file_is_ignored_with_a_warning(
 ) -> None:
     out, run = killed_run(tmp_path)
     run.save(out)  # as a compaction whose journal could not be removed leaves it
-    caplog.set_level(logging.WARNING, logger="thinknet_dsl.journal")
+    caplog.set_level(logging.WARNING, logger="thinknet_dsl.base.journal")
     run.exchanges.clear()
     run.save(out)
     assert Run.load(out).exchanges == []  # the journal's exchanges are not applied again

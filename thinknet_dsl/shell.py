@@ -14,8 +14,7 @@ from typing import NoReturn, Protocol
 
 import click
 
-from thinknet_dsl import render
-from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.diagnostics import Diagnostic, render
 
 EXIT_OK, EXIT_FINDINGS, EXIT_USAGE = 0, 1, 2
 
@@ -126,7 +125,7 @@ def stdout_or_file(what: str) -> Callable:
 def check_outputs(files: Iterable[Path | None] = (), folders: Iterable[Path | None] = ()) -> None:
     """Before any work: exit with a usage error naming the first output (a file, or a folder) that
     could not be written where it is asked (a symlink, FIFO or device there, a file above it)."""
-    from thinknet_dsl import output
+    from thinknet_dsl.base import output
 
     for check, paths in ((output.check_file, files), (output.check_folder, folders)):
         for path in filter(None, paths):
@@ -138,7 +137,7 @@ def check_outputs(files: Iterable[Path | None] = (), folders: Iterable[Path | No
 
 def write_output(path: Path, data: str | bytes) -> None:
     """Write an output file whole (`output.write_file`); a failed write is a usage error."""
-    from thinknet_dsl import output
+    from thinknet_dsl.base import output
 
     try:
         output.write_file(path, data)
@@ -157,7 +156,7 @@ def emit_text(text: str, out: Path | None) -> None:
 def cache_folder(cache_dir: Path | None, no_cache: bool) -> Path | None:
     import os
 
-    from thinknet_dsl.usercache import default_folder
+    from thinknet_dsl.base.usercache import default_folder
 
     if no_cache or os.environ.get("TNETC_NO_CACHE"):
         return None

@@ -24,12 +24,12 @@ from pathlib import Path
 import pytest
 from openai_stub import OpenAIStub, reply
 
-from thinknet_dsl import usercache
+from thinknet_dsl.base import usercache
+from thinknet_dsl.base.limits import MAX_NESTING
+from thinknet_dsl.base.usercache import MAGIC, CacheFolder
 from thinknet_dsl.compiler import _digest, _entry_names, compile_file
-from thinknet_dsl.limits import MAX_NESTING
 from thinknet_dsl.llm import CachedLLM, OpenAIChat, Reply, Request
 from thinknet_dsl.llm.base import request_key
-from thinknet_dsl.usercache import MAGIC, CacheFolder
 
 ROOT = Path(__file__).parents[2]
 

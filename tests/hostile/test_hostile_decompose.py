@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 from conftest import MEASURED
 
+from thinknet_dsl.base.jsontext import PRETTY_DEPTH, dumps
 from thinknet_dsl.compiler import compile_file
-from thinknet_dsl.jsontext import PRETTY_DEPTH, dumps
 from thinknet_dsl.verify.decompose import node_paths, parse_sequence
 from thinknet_dsl.verify.plan import Node, Step, walk
 from thinknet_dsl.verify.problem import ProblemContext

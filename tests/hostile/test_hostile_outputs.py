@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner, Result
 
+from thinknet_dsl.base.output import write_file
 from thinknet_dsl.cli import main
-from thinknet_dsl.output import write_file
 from thinknet_dsl.runtime.tree import Run, RunFileError, TaskNode
 
 ROOT = Path(__file__).parent.parent.parent

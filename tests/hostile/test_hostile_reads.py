@@ -20,15 +20,14 @@ import pytest
 from click.testing import CliRunner
 from conftest import MEASURED
 
-from thinknet_dsl import render
 from thinknet_dsl.backends.prompt import PackageTemplates, PromptEmitter, TemplateProblem
+from thinknet_dsl.base.resources import data_folder
 from thinknet_dsl.cli import main
 from thinknet_dsl.compiler import compile_file
-from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.diagnostics import Diagnostic, render
 from thinknet_dsl.lsp.incremental import IncrementalParser
 from thinknet_dsl.lsp.workspace import Parses, check_buffer
 from thinknet_dsl.model.ir import Span
-from thinknet_dsl.resources import data_folder
 from thinknet_dsl.syntax.load import load
 
 MARKER = "TNETC-SECRET-5b1e0c9d"

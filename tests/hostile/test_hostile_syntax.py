@@ -21,12 +21,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from thinknet_dsl import limits
+from thinknet_dsl.base import limits
+from thinknet_dsl.base.lines import lines_with_ends, split_lines
 from thinknet_dsl.compiler import compile_file
-from thinknet_dsl.lines import lines_with_ends, split_lines
+from thinknet_dsl.diagnostics.render import text as render_text
 from thinknet_dsl.lint.reference import explain
 from thinknet_dsl.model import ir
-from thinknet_dsl.render import text as render_text
 from thinknet_dsl.syntax.comments import comments
 from thinknet_dsl.syntax.format import FormatError, format_source
 from thinknet_dsl.syntax.parse import parse_text

@@ -8,10 +8,11 @@ from typing import TYPE_CHECKING
 
 import click
 
-from thinknet_dsl import output
 from thinknet_dsl.backends.errors import BackendError
 from thinknet_dsl.backends.targets import Job
 from thinknet_dsl.backends.targets import targets as all_targets
+from thinknet_dsl.base import output
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.compiler import Compilation
 from thinknet_dsl.compiler.command import compiled, read_kb, require_problem, usable
 from thinknet_dsl.diagnostics import has_errors
@@ -30,7 +31,6 @@ from thinknet_dsl.shell import (
     with_cache_options,
     write_output,
 )
-from thinknet_dsl.suggest import did_you_mean
 
 if TYPE_CHECKING:
     from thinknet_dsl.backends.manifest import Manifest
@@ -108,7 +108,7 @@ def compile_command(
 def _prompt_manifest(out: Path, templates: Path | None, cache_dir: Path) -> Manifest:
     """What the last prompt compile wrote into `out`, kept in the cache."""
     from thinknet_dsl.backends.manifest import Manifest
-    from thinknet_dsl.usercache import CacheFolder
+    from thinknet_dsl.base.usercache import CacheFolder
 
     return Manifest(out, CacheFolder(cache_dir), templates)
 

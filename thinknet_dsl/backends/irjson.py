@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from thinknet_dsl.backends.targets import Emitted, Job, target
-from thinknet_dsl.output import write_file
+from thinknet_dsl.base.output import write_file
 
 
 @target("json", "the resolved knowledge base (the IR) as JSON")

@@ -25,9 +25,9 @@ from pathlib import Path
 from typing import Any
 
 from thinknet_dsl.backends.templates import templates_digest
+from thinknet_dsl.base.output import write_file
+from thinknet_dsl.base.usercache import CacheFolder
 from thinknet_dsl.compiler.fingerprint import tool_fingerprint
-from thinknet_dsl.output import write_file
-from thinknet_dsl.usercache import CacheFolder
 
 #: A file's record: its SHA-256, then its inode, size, and modification and change times (ns).
 Record = tuple[str, int, int, int, int]

@@ -32,12 +32,12 @@ from thinknet_dsl.backends.sandbox import BoundedEnvironment, TemplateLimit
 from thinknet_dsl.backends.schema import subtask_description, subtask_params
 from thinknet_dsl.backends.targets import Emitted, Job, target
 from thinknet_dsl.backends.templates import shipped_folder
-from thinknet_dsl.fileio import read_text
+from thinknet_dsl.base.fileio import read_text
+from thinknet_dsl.base.output import make_folder
+from thinknet_dsl.base.project import printable, template_name_problem
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.model import calls, ir, patterns
 from thinknet_dsl.model.lookup import UnknownName, find_problem, find_task
-from thinknet_dsl.output import make_folder
-from thinknet_dsl.project import printable, template_name_problem
-from thinknet_dsl.suggest import did_you_mean
 
 TASK_TEMPLATE = "task.j2"
 MANAGER_TEMPLATE = "manager.j2"

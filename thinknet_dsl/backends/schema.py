@@ -12,9 +12,9 @@ import json
 from pathlib import Path
 
 from thinknet_dsl.backends.targets import Emitted, Job, target
+from thinknet_dsl.base.output import make_folder, write_file
 from thinknet_dsl.model import ir, patterns
 from thinknet_dsl.model.lookup import find_problem, find_task
-from thinknet_dsl.output import make_folder, write_file
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 

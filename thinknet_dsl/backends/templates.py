@@ -12,8 +12,8 @@ import hashlib
 import os
 from pathlib import Path
 
-from thinknet_dsl.fileio import read_bytes
-from thinknet_dsl.resources import data_folder
+from thinknet_dsl.base.fileio import read_bytes
+from thinknet_dsl.base.resources import data_folder
 
 
 def shipped_folder() -> Path:

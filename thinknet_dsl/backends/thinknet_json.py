@@ -34,13 +34,13 @@ import re
 from pathlib import Path
 from typing import Any
 
-from thinknet_dsl import jsonfile
 from thinknet_dsl.backends.errors import BackendError
 from thinknet_dsl.backends.targets import Emitted, Job, target
+from thinknet_dsl.base import jsonfile
+from thinknet_dsl.base.output import write_file
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import Severity
 from thinknet_dsl.model import ir
-from thinknet_dsl.output import write_file
 from thinknet_dsl.syntax.load import display_path, identifier
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from thinknet_dsl import gcpause
+from thinknet_dsl.base import gcpause
 from thinknet_dsl.check import names, problems, tasks  # noqa: F401  (registers the rules)
 from thinknet_dsl.check.context import RULES, Context
 from thinknet_dsl.diagnostics import Diagnostic

@@ -14,12 +14,12 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Literal
 
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.diagnostics.rules import Rules
 from thinknet_dsl.model import ir, patterns
 from thinknet_dsl.model.calls import Binding, bind_arguments
 from thinknet_dsl.model.patterns import walk
 from thinknet_dsl.model.types import type_fits
-from thinknet_dsl.suggest import did_you_mean
 
 #: Every check rule with the codes it emits, in registration order (`@rule(CODE)` adds one).
 RULES: Rules[Context] = Rules()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-from thinknet_dsl import limits
+from thinknet_dsl.base import limits
 from thinknet_dsl.check.context import Context, Scope, object_scope, rule, span_of
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
@@ -185,7 +185,7 @@ def too_many_objects(ctx: Context) -> Iterator[Diagnostic]:
     ## What it does
     Checks that a counted object (`screw: part[N]`) declares at most 10,000 objects and a
     problem at most 50,000, its counted ones included (`MAX_COUNTED_OBJECTS` and
-    `MAX_PROBLEM_OBJECTS` in `thinknet_dsl/limits.py`). The check counts without listing them.
+    `MAX_PROBLEM_OBJECTS` in `thinknet_dsl/base/limits.py`). The check counts without listing them.
 
     ## Why is this bad?
     Prompts, reply schemas, PDDL, plans and the simulator list a problem's objects one by one:

@@ -16,11 +16,11 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from thinknet_dsl import fileio, gcpause
+from thinknet_dsl.base import fileio, gcpause
+from thinknet_dsl.base.usercache import CacheFolder
 from thinknet_dsl.compiler import head as cache_head
-from thinknet_dsl.diagnostics import Diagnostic, has_errors
 from thinknet_dsl.compiler.fingerprint import tool_fingerprint
-from thinknet_dsl.usercache import CacheFolder
+from thinknet_dsl.diagnostics import Diagnostic, has_errors
 
 if TYPE_CHECKING:  # a cache hit that needs only the diagnostics loads neither the IR nor the parser
     from thinknet_dsl.model import ir

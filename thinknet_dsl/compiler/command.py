@@ -9,9 +9,9 @@ from pathlib import Path
 
 import click
 
-from thinknet_dsl import render
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.compiler import Compilation, compile_file
-from thinknet_dsl.diagnostics import Diagnostic, has_errors
+from thinknet_dsl.diagnostics import Diagnostic, has_errors, render
 from thinknet_dsl.shell import (
     EXIT_FINDINGS,
     EXIT_OK,
@@ -24,7 +24,6 @@ from thinknet_dsl.shell import (
     refuse_errors,
     with_cache_options,
 )
-from thinknet_dsl.suggest import did_you_mean
 
 
 def compiled(path: Path, cache_dir: Path | None, no_cache: bool, *, need_kb: bool = True) -> Compilation:
@@ -34,7 +33,7 @@ def compiled(path: Path, cache_dir: Path | None, no_cache: bool, *, need_kb: boo
     (`read_kb` reads it later)."""
     import gc
 
-    from thinknet_dsl import gcpause
+    from thinknet_dsl.base import gcpause
 
     with gcpause.paused():
         compilation = compile_file(path, cache_folder(cache_dir, no_cache), given_project())
@@ -48,7 +47,7 @@ def read_kb(compilation: Compilation) -> None:
     """Read a cached IR now, while the collector is paused, and freeze it: it lives until exit."""
     import gc
 
-    from thinknet_dsl import gcpause
+    from thinknet_dsl.base import gcpause
 
     with gcpause.paused():
         compilation.kb  # noqa: B018

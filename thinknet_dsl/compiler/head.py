@@ -9,9 +9,9 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from thinknet_dsl.base.span import Span
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import CODES, Severity
-from thinknet_dsl.span import Span
 
 _FIELDS = frozenset({"code", "message", "span", "severity", "help"})
 _SEVERITIES = {level.value: level for level in Severity}

@@ -9,8 +9,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+from thinknet_dsl.base.span import Span
 from thinknet_dsl.diagnostics.codes import CODES, Severity
-from thinknet_dsl.span import Span
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
-from thinknet_dsl import limits
+from thinknet_dsl.base import limits
 
 
 class Severity(StrEnum):

@@ -155,7 +155,7 @@ _TEXTS: dict[str, str] = {
     """,
     "TN107": """
         ## What it does
-        Reports brackets nested deeper than 64 levels (`MAX_NESTING` in `thinknet_dsl/limits.py`):
+        Reports brackets nested deeper than 64 levels (`MAX_NESTING` in `thinknet_dsl/base/limits.py`):
         `(` of patterns, calls and parameters, `[` of lists and list types, `{` of bodies, all
         counted together. The error is at the first bracket past the limit; the declaration that
         holds it is left out.
@@ -177,7 +177,7 @@ _TEXTS: dict[str, str] = {
     "TN108": """
         ## What it does
         Reports a string literal longer than 1,000,000 characters, its quotes included
-        (`MAX_STRING_CHARS` in `thinknet_dsl/limits.py`). The declaration that holds it is left out.
+        (`MAX_STRING_CHARS` in `thinknet_dsl/base/limits.py`). The declaration that holds it is left out.
 
         ## Why is this bad?
         Strings are descriptions, rules and prompts: each is copied into prompts, reply schemas
@@ -196,7 +196,7 @@ _TEXTS: dict[str, str] = {
     "TN109": """
         ## What it does
         Reports a number literal with more than 100 digits (`MAX_NUMBER_DIGITS` in
-        `thinknet_dsl/limits.py`). The declaration that holds it is left out.
+        `thinknet_dsl/base/limits.py`). The declaration that holds it is left out.
 
         ## Why is this bad?
         No count, bound or property needs it, and Python refuses to read an integer of more than
@@ -214,7 +214,7 @@ _TEXTS: dict[str, str] = {
     """,
     "TN110": """
         ## What it does
-        After 100 syntax errors in a file (`MAX_SYNTAX_ERRORS` in `thinknet_dsl/limits.py`),
+        After 100 syntax errors in a file (`MAX_SYNTAX_ERRORS` in `thinknet_dsl/base/limits.py`),
         reports where the parser stopped: the rest of the file is not read, and the names it
         seems to declare are not reported as undefined where they are used.
 
@@ -228,7 +228,7 @@ _TEXTS: dict[str, str] = {
     "TN111": """
         ## What it does
         Reports the first token past 100,000 in a file, comments included (`MAX_TOKENS` in
-        `thinknet_dsl/limits.py`, about 30 times the largest example knowledge base). Nothing the
+        `thinknet_dsl/base/limits.py`, about 30 times the largest example knowledge base). Nothing the
         file declares is used, its names are not reported as undefined where they are used, and
         `tnetc lint` reads no suppression comment from it.
 

@@ -29,7 +29,7 @@ def _slug(text: str) -> str:
 def _folder(report: Path, file: Path, spec: str) -> Path:
     """Where the pages, run files and pictures of one knowledge base and spec go (made if missing;
     a link or a file in its place is a usage error)."""
-    from thinknet_dsl.output import cannot_write, make_folder
+    from thinknet_dsl.base.output import cannot_write, make_folder
 
     folder = report / _slug(file.stem)
     try:

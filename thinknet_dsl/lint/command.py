@@ -11,14 +11,14 @@ from pathlib import Path
 
 import click
 
-from thinknet_dsl import render
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.compiler.command import compiled
+from thinknet_dsl.diagnostics import render
 from thinknet_dsl.diagnostics.codes import CODES
 from thinknet_dsl.lint.config import LEVELS, Config, ConfigError, code_problem, find_config, load_config
 from thinknet_dsl.lint.discover import DiscoveryError, discover
 from thinknet_dsl.lint.engine import Report, lint
 from thinknet_dsl.shell import EXIT_FINDINGS, EXIT_OK, emit_text, fail, stdout_or_file, with_cache_options
-from thinknet_dsl.suggest import did_you_mean
 
 FORMATS = ("text", "concise", "json", "sarif", "github")
 

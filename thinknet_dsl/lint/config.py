@@ -17,10 +17,10 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from thinknet_dsl.base.fileio import read_text
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import CODES, Severity
-from thinknet_dsl.fileio import read_text
-from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.syntax.load import display_path
 
 LEVELS = ("error", "warning", "info", "none")

@@ -13,9 +13,9 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from thinknet_dsl.base.fileio import read_text
 from thinknet_dsl.compiler import Compilation, compile_file
 from thinknet_dsl.diagnostics import Diagnostic
-from thinknet_dsl.fileio import read_text
 from thinknet_dsl.lint.config import Config
 from thinknet_dsl.lint.style import style
 from thinknet_dsl.lint.suppress import Suppression, apply_suppressions, read_suppressions

@@ -9,8 +9,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Sequence
 
-from thinknet_dsl import render
-from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.diagnostics import Diagnostic, render
 
 #: The annotations GitHub shows per type and step.
 SHOWN = 10

@@ -17,8 +17,8 @@ from urllib.parse import quote
 
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import CODES
+from thinknet_dsl.diagnostics.render import SourceLines
 from thinknet_dsl.lint.reference import explain
-from thinknet_dsl.render import SourceLines
 
 SCHEMA = "https://json.schemastore.org/sarif-2.1.0.json"
 ROOT_ID = "%SRCROOT%"

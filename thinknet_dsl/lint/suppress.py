@@ -15,11 +15,11 @@ import textwrap
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from thinknet_dsl.base.lines import split_lines
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import CODES, Severity, document
-from thinknet_dsl.lines import split_lines
 from thinknet_dsl.model.ir import Span
-from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.syntax.comments import Comment, comments
 
 UNUSED = "TN600"

@@ -19,9 +19,9 @@ from pathlib import Path
 
 from pydantic import TypeAdapter
 
-from thinknet_dsl.fileio import load_json
+from thinknet_dsl.base.fileio import load_json
+from thinknet_dsl.base.usercache import CacheFolder
 from thinknet_dsl.llm.base import LLM, Reply, Request, request_key
-from thinknet_dsl.usercache import CacheFolder
 
 log = logging.getLogger("thinknet_dsl.llm")
 

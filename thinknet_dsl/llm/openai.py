@@ -34,7 +34,7 @@ from urllib.parse import SplitResult, unquote, urlsplit, urlunsplit
 import httpx
 from tenacity import AsyncRetrying, RetryCallState, retry_if_exception_type, stop_after_attempt
 
-from thinknet_dsl.fileio import JSONLimitError, load_json, max_file_bytes
+from thinknet_dsl.base.fileio import JSONLimitError, load_json, max_file_bytes
 from thinknet_dsl.llm.base import (
     LLMBadResponse,
     LLMConfigError,

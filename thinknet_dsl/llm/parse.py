@@ -18,7 +18,7 @@ from typing import Any
 
 import json_repair
 
-from thinknet_dsl.fileio import load_json
+from thinknet_dsl.base.fileio import load_json
 from thinknet_dsl.llm.base import excerpt
 
 _FENCE = re.compile(r"```[ \t]*([A-Za-z0-9_+-]*)[^\n`{\[]*\n?(.*?)(?:```|\Z)", re.DOTALL)

@@ -19,7 +19,7 @@ from typing import Any
 
 from pydantic import TypeAdapter, ValidationError
 
-from thinknet_dsl import journal, jsonfile
+from thinknet_dsl.base import journal, jsonfile
 from thinknet_dsl.llm.base import LLMConfigError, LLMError, Reply, Request, excerpt, request_key
 
 #: Checks a recorded reply as a run file's exchanges are checked (`tree.Exchange.reply`).

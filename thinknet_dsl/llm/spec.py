@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 from typing import Any
 from urllib.parse import unquote_plus
 
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.llm.base import LLM, LLMConfigError
 from thinknet_dsl.llm.schemes import SCHEMES, Scheme, listing
-from thinknet_dsl.suggest import did_you_mean
 
 
 class LLMSpecError(LLMConfigError):

@@ -33,7 +33,7 @@ from cattrs.errors import ClassValidationError
 from lsprotocol.types import EXIT, ResponseErrorMessage
 from pygls.protocol import JsonRPCNotification, JsonRPCRequestMessage, JsonRPCResponseMessage, LanguageServerProtocol
 
-from thinknet_dsl.fileio import load_json, max_file_bytes
+from thinknet_dsl.base.fileio import load_json, max_file_bytes
 
 logger = logging.getLogger(__name__)
 T = TypeVar("T")

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from thinknet_dsl import limits
-from thinknet_dsl.lines import normalize
+from thinknet_dsl.base import limits
+from thinknet_dsl.base.lines import normalize
 from thinknet_dsl.model import ir
 from thinknet_dsl.syntax.parse import PARSE_FAILURES, ParseResult, parse_text, split_declarations
 

@@ -30,9 +30,9 @@ from pygls.lsp.server import LanguageServer
 from pygls.uris import from_fs_path, to_fs_path
 from pygls.workspace import TextDocument
 
+from thinknet_dsl.base.lines import line_indexes, normalize, split_lines
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import Severity
-from thinknet_dsl.lines import line_indexes, normalize, split_lines
 from thinknet_dsl.lsp.complete import Candidate, complete
 from thinknet_dsl.lsp.describe import describe, signature
 from thinknet_dsl.lsp.framing import Input, TnetProtocol, serve

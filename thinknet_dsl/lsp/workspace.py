@@ -1,7 +1,7 @@
 """The knowledge bases behind open documents: diagnostics of a buffer, and the index of its names.
 
 Open documents are read from their (unsaved) buffers, every other file from disk, and only files
-of the document's project (`thinknet_dsl.project`), as `tnetc check` reads them. Diagnostics
+of the document's project (`thinknet_dsl.base.project`), as `tnetc check` reads them. Diagnostics
 come from the compiler's own `load` and `check`, so they equal `tnetc check`'s; both they and
 the symbol index parse through one `IncrementalParser`, so a check or a request after an edit
 parses only the declarations that changed.
@@ -15,12 +15,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from thinknet_dsl.base.fileio import read_bytes
+from thinknet_dsl.base.project import project_root, refusal
 from thinknet_dsl.diagnostics import Diagnostic
-from thinknet_dsl.fileio import read_bytes
 from thinknet_dsl.lsp.incremental import IncrementalParser
 from thinknet_dsl.lsp.index import ModuleIndex, SymbolIndex, index_module
 from thinknet_dsl.model import ir
-from thinknet_dsl.project import project_root, refusal
 from thinknet_dsl.syntax.files import Finder
 from thinknet_dsl.syntax.load import decode, display_path, load
 
@@ -47,7 +47,7 @@ class Checked:
 
 def check_buffer(root: Path, buffers: Buffers, parser: IncrementalParser) -> Checked:
     """`tnetc check` of `root`, reading open documents from their buffers (and parsing with `parser`)."""
-    from thinknet_dsl import gcpause
+    from thinknet_dsl.base import gcpause
     from thinknet_dsl.check import check
 
     def read(path: Path) -> bytes:

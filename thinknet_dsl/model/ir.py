@@ -14,7 +14,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from thinknet_dsl.span import Span
+from thinknet_dsl.base.span import Span
 
 
 class Node(BaseModel):

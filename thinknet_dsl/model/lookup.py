@@ -5,9 +5,9 @@ A name that is not declared raises `UnknownName`, whose message suggests the clo
 
 from __future__ import annotations
 
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.calls import bind_arguments, plain_value
-from thinknet_dsl.suggest import did_you_mean
 
 JSON = None | bool | int | float | str | list["JSON"] | dict[str, "JSON"]
 

@@ -214,7 +214,7 @@ def plan(
 ) -> None:
     """Expand PROBLEM's task into a task tree with an LLM, node by node, then verify the plan."""
     from thinknet_dsl.backends.errors import BackendError
-    from thinknet_dsl.journal import journal_path
+    from thinknet_dsl.base.journal import journal_path
     from thinknet_dsl.llm import CachedLLM, LLMError
     from thinknet_dsl.model.lookup import UnknownName
     from thinknet_dsl.runtime import Limits, Run, RunFileError, create_llm, start_run

@@ -27,11 +27,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.llm.base import LLM, Reply, Request, request_key
 from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
 from thinknet_dsl.llm.spec import LLMSpec
 from thinknet_dsl.model import ir
-from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.plan import show_call
 from thinknet_dsl.verify.problem import ProblemContext
 

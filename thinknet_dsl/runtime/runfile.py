@@ -1,5 +1,5 @@
 """Saving a run as it grows: the run file written whole once, then what each exchange adds appended
-to its journal (`thinknet_dsl.journal`), and the file written whole again at the end.
+to its journal (`thinknet_dsl.base.journal`), and the file written whole again at the end.
 
 Rewriting the file after every exchange made a run of N calls write O(N²) bytes; now each
 exchange costs what it adds: the exchange (or failure), the node it expanded with its new
@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from thinknet_dsl.journal import Journal, Pointer, discard, entry, journal_path
+from thinknet_dsl.base.journal import Journal, Pointer, discard, entry, journal_path
 from thinknet_dsl.runtime.tree import Run, TaskNode, writing
 
 

@@ -20,11 +20,11 @@ from typing import Any, Literal
 from pydantic import BaseModel, Field, ValidationError
 from pydantic_core import PydanticSerializationError
 
-from thinknet_dsl import journal, jsonfile
-from thinknet_dsl.fileio import MAX_JSON_DEPTH
+from thinknet_dsl.base import journal, jsonfile
+from thinknet_dsl.base.fileio import MAX_JSON_DEPTH
+from thinknet_dsl.base.output import cannot_write, write_file
 from thinknet_dsl.llm.base import Reply
 from thinknet_dsl.model import ir
-from thinknet_dsl.output import cannot_write, write_file
 from thinknet_dsl.runtime.remarks import Remark
 from thinknet_dsl.verify.plan import Node
 

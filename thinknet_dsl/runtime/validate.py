@@ -16,10 +16,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.patterns import Automaton, compile_patterns
 from thinknet_dsl.runtime.remarks import Remark
-from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.decompose import pattern_span
 from thinknet_dsl.verify.findings import Where
 from thinknet_dsl.verify.grammar import pattern_bindings

@@ -107,7 +107,7 @@ def simulate(
         fail("give --render or --frames, not both")
     check_outputs([gif, picture, json_out], [frames])
     kb = usable(file, cache_dir, no_cache, "Nothing was simulated.", problem=problem, code=EXIT_USAGE).kb
-    from thinknet_dsl.output import cannot_write, write_file
+    from thinknet_dsl.base.output import cannot_write, write_file
     from thinknet_dsl.verify.plan import read_plan
 
     read, diagnostics = read_plan(plan)

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 from PIL import Image
 
-from thinknet_dsl.output import make_folder, write_file
+from thinknet_dsl.base.output import make_folder, write_file
 from thinknet_dsl.sim.world import GRIPPER_GROUP, TIMESTEP, World
 
 if TYPE_CHECKING:

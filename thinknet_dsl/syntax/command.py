@@ -4,7 +4,7 @@ The canonical layout ends every line with LF: a file with CR or CRLF line ends i
 
 Exit codes: 0 nothing to do (or all rewritten), 1 a file would change (`--check`, `--diff`) or
 has syntax errors, 2 a usage or I/O problem. Files are read as `tnetc check` reads them: `.tnet`
-files of their project only (`thinknet_dsl.project`), regular files up to the size limit.
+files of their project only (`thinknet_dsl.base.project`), regular files up to the size limit.
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ from pathlib import Path
 
 import click
 
-from thinknet_dsl import render
-from thinknet_dsl.fileio import FileRefused, read_text
-from thinknet_dsl.lines import lines_with_ends, split_lines
-from thinknet_dsl.output import write_file
-from thinknet_dsl.project import project_root, refusal
+from thinknet_dsl.base.fileio import FileRefused, read_text
+from thinknet_dsl.base.lines import lines_with_ends, split_lines
+from thinknet_dsl.base.output import write_file
+from thinknet_dsl.base.project import project_root, refusal
+from thinknet_dsl.diagnostics import render
 from thinknet_dsl.shell import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE, given_project, project_option
 from thinknet_dsl.syntax.files import Finder
 from thinknet_dsl.syntax.format import FormatError, format_source

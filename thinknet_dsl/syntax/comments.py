@@ -11,7 +11,7 @@ from __future__ import annotations
 import re
 from typing import NamedTuple
 
-from thinknet_dsl.lines import normalize
+from thinknet_dsl.base.lines import normalize
 
 _TOKENS = re.compile(
     r'"""[^"\\]*(?:(?:\\.|"(?!""))[^"\\]*)*(?:"""|\Z)'  # a long string, perhaps unterminated

@@ -3,7 +3,7 @@
 A folder is searched recursively, its entries in sorted order (so the files come out sorted, one
 at a time); hidden folders (`.git`, `.venv`, `.tnetc_cache`) and links to folders are not entered,
 and only names ending in `.tnet` are taken. What a command does beyond that is a `Finder`'s
-fields. Whether a file found may be read is `thinknet_dsl.project`'s question, asked when it is.
+fields. Whether a file found may be read is `thinknet_dsl.base.project`'s question, asked when it is.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from thinknet_dsl.project import SOURCE_SUFFIX
+from thinknet_dsl.base.project import SOURCE_SUFFIX
 
 
 @dataclass(frozen=True)

@@ -41,8 +41,8 @@ import unicodedata
 from collections.abc import Callable, Iterable
 from typing import Any, NamedTuple
 
+from thinknet_dsl.base.lines import normalize, split_lines
 from thinknet_dsl.diagnostics import Diagnostic
-from thinknet_dsl.lines import normalize, split_lines
 from thinknet_dsl.model import ir
 from thinknet_dsl.syntax.parse import fold, parse_text, string_value
 from thinknet_dsl.syntax.placement import place

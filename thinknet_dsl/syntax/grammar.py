@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from thinknet_dsl.resources import data_folder
+from thinknet_dsl.base.resources import data_folder
 
 
 def grammar_text() -> str:

@@ -2,7 +2,7 @@
 
 Imports are resolved relative to the importing file; missing files and import cycles are
 reported at the `import` line, and so is an import of a file outside the project root or not a
-`.tnet` file, which is never read (`thinknet_dsl.project`). Files are read with
+`.tnet` file, which is never read (`thinknet_dsl.base.project`). Files are read with
 `fileio.read_bytes`: regular files only, up to the size limit. Duplicate names are reported at the
 second declaration (the first one wins). Name and type checks over the merged base live in `check/`.
 """
@@ -15,11 +15,11 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from thinknet_dsl.base.fileio import FileRefused, read_bytes
+from thinknet_dsl.base.lines import split_lines
+from thinknet_dsl.base.project import printable, project_root, refusal
 from thinknet_dsl.diagnostics import Diagnostic
-from thinknet_dsl.fileio import FileRefused, read_bytes
-from thinknet_dsl.lines import split_lines
 from thinknet_dsl.model import ir
-from thinknet_dsl.project import printable, project_root, refusal
 from thinknet_dsl.syntax.parse import ParseResult, parse_text
 
 #: Reads a file's bytes; tests and the language server pass their own (unsaved buffers).

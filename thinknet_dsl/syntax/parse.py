@@ -4,7 +4,7 @@ The LALR parser runs the transformer inline (no parse tree is built). Parsing ne
 raises on bad input: syntax errors become diagnostics, and after an error the parser
 restarts at the next top-level declaration so that one mistake does not hide the rest.
 CR, LF and CRLF all end a line. The lexer bounds nesting, string and number sizes
-(`thinknet_dsl.limits`), so no input makes later stages recurse or allocate without bound.
+(`thinknet_dsl.base.limits`), so no input makes later stages recurse or allocate without bound.
 """
 
 from __future__ import annotations
@@ -21,11 +21,11 @@ from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 from lark.parsers.lalr_parser_state import ParserState
 
-from thinknet_dsl import gcpause, limits
+from thinknet_dsl.base import gcpause, limits
+from thinknet_dsl.base.lines import normalize
+from thinknet_dsl.base.project import printable, template_name_problem
 from thinknet_dsl.diagnostics import Diagnostic
-from thinknet_dsl.lines import normalize
 from thinknet_dsl.model import ir
-from thinknet_dsl.project import printable, template_name_problem
 from thinknet_dsl.syntax.grammar import grammar_text
 from thinknet_dsl.syntax.keywords import DECLARATION_LINE, NAMING
 
@@ -602,7 +602,7 @@ _NUMBERS = frozenset({"INT", "FLOAT"})
 
 
 class _Limit(Exception):
-    """A bound of `thinknet_dsl.limits` is exceeded: the piece being parsed fails with `diagnostic`."""
+    """A bound of `thinknet_dsl.base.limits` is exceeded: the piece being parsed fails with `diagnostic`."""
 
     def __init__(self, code: str, message: str, token: Token, help: str) -> None:
         super().__init__(message)

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import click
 
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.compiler.command import usable
 from thinknet_dsl.shell import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE, echo_diagnostics, fail, with_cache_options
-from thinknet_dsl.suggest import did_you_mean
 
 
 @click.command(name="verify")
@@ -23,7 +23,7 @@ def verify_command(
     file: Path, plan: Path, problem: str, top: str | None, as_json: bool, cache_dir: Path | None, no_cache: bool
 ) -> None:
     """Verify PLAN, a plan or run file, for a problem of FILE: run it, check its tree, explain it by the tasks."""
-    from thinknet_dsl.jsontext import dumps
+    from thinknet_dsl.base.jsontext import dumps
     from thinknet_dsl.verify.decompose import DecompositionLimit
     from thinknet_dsl.verify.plan import read_plan
     from thinknet_dsl.verify.problem import ProblemContext

@@ -27,9 +27,9 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.lookup import default_top, start_values
-from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.findings import Finding, Where
 from thinknet_dsl.verify.grammar import Binding, DecompositionLimit, Env, Grammar, Move, Table, pattern_bindings
 from thinknet_dsl.verify.objects import Bound, Objects, bind_call

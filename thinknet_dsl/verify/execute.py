@@ -13,8 +13,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.model import ir
-from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.findings import Finding, Where
 from thinknet_dsl.verify.objects import Bound, Objects, bind_call
 from thinknet_dsl.verify.plan import JSON, Step

@@ -6,8 +6,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from thinknet_dsl.diagnostics import Diagnostic
+from thinknet_dsl.diagnostics.render import diagnostic_row
 from thinknet_dsl.model.ir import Span
-from thinknet_dsl.render import diagnostic_row
 
 
 @dataclass(frozen=True)

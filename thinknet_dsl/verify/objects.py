@@ -16,9 +16,9 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.types import literal_fits
-from thinknet_dsl.suggest import did_you_mean
 from thinknet_dsl.verify.findings import Finding, Where
 from thinknet_dsl.verify.plan import JSON, show_value
 

@@ -29,9 +29,9 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
-from thinknet_dsl import journal, jsonfile
+from thinknet_dsl.base import journal, jsonfile
+from thinknet_dsl.base.fileio import MAX_JSON_DEPTH
 from thinknet_dsl.diagnostics import Diagnostic
-from thinknet_dsl.fileio import MAX_JSON_DEPTH
 from thinknet_dsl.model.ir import Span
 from thinknet_dsl.verify.trail import Trail
 

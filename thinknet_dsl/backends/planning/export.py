@@ -16,9 +16,9 @@ from typing import Any
 
 from thinknet_dsl.backends.planning.build import Planning, planning_problems
 from thinknet_dsl.backends.targets import Emitted, Job, target
+from thinknet_dsl.base.output import make_folder, write_file
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
-from thinknet_dsl.output import make_folder, write_file
 
 
 def _entry(writer: Any, planning: Planning, item: Any, params: list[Any] | None = None) -> tuple[str, dict]:

@@ -31,10 +31,10 @@ from thinknet_dsl.backends.errors import BackendError
 from thinknet_dsl.backends.planning.build import Planning, planning_problem
 from thinknet_dsl.backends.planning.depth import shallowest
 from thinknet_dsl.backends.planning.hierarchy import Hierarchy
+from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.lookup import default_top, find_problem
-from thinknet_dsl.suggest import did_you_mean
 
 DEFAULT_TIMEOUT = 60.0
 """Seconds a planner may search unless told otherwise."""

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-_PACKAGE = Path(__file__).parent
+_PACKAGE = Path(__file__).parent.parent  # thinknet_dsl/, above this base/ folder
 
 
 def data_folder(name: Literal["grammar", "templates"]) -> Path:

@@ -11,10 +11,10 @@ import json
 from collections import Counter
 from collections.abc import Callable, Collection, Sequence
 
+from thinknet_dsl.base.fileio import read_text
+from thinknet_dsl.base.lines import split_lines
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import CODES
-from thinknet_dsl.fileio import read_text
-from thinknet_dsl.lines import split_lines
 
 #: Returns the lines of a source file, or None when it cannot be read.
 SourceLines = Callable[[str], list[str] | None]

@@ -21,7 +21,7 @@ import os
 import stat
 from pathlib import Path
 
-from thinknet_dsl.fileio import FileRefused, read_bytes, write_atomic
+from thinknet_dsl.base.fileio import FileRefused, read_bytes, write_atomic
 
 #: The length of the key (bytes).
 KEY_BYTES = 32

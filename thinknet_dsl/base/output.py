@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from thinknet_dsl.fileio import FileRefused, check_writable, kind_of, write_atomic
+from thinknet_dsl.base.fileio import FileRefused, check_writable, kind_of, write_atomic
 
 
 def _kind(mode: int) -> str:

@@ -32,13 +32,13 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, Literal
 
-from thinknet_dsl.fileio import MAX_JSON_DEPTH, check_writable, kind_of, read_bytes
-from thinknet_dsl.jsonfile import JSONFileError, Kind, member, nesting, parse
+from thinknet_dsl.base.fileio import MAX_JSON_DEPTH, check_writable, kind_of, read_bytes
+from thinknet_dsl.base.jsonfile import JSONFileError, Kind, member, nesting, parse
 
 VERSION = 1
 Op = Literal["append", "set"]
 Pointer = list[str | int]
-log = logging.getLogger("thinknet_dsl.journal")
+log = logging.getLogger("thinknet_dsl.base.journal")
 _CLOEXEC = getattr(os, "O_CLOEXEC", 0)
 
 

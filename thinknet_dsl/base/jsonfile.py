@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 from typing import Any, Literal
 
-from thinknet_dsl.fileio import MAX_JSON_DEPTH, JSONLimitError, load_json, read_bytes
+from thinknet_dsl.base.fileio import MAX_JSON_DEPTH, JSONLimitError, load_json, read_bytes
 
 Kind = Literal["unreadable", "encoding", "syntax", "limit", "shape"]
 #: The deepest nesting of a run file (and so of a replay file, which a run file is); within it
