@@ -161,9 +161,7 @@ def test_imports_point_down_the_layers_of_the_import_rule() -> None:
         for module, imports in IMPORTS.items()
         if module != ROOT
         for imported in sorted(imports)
-        if imported != ROOT
-        and _part(imported) != _part(module)
-        and level[_part(imported)] >= level[_part(module)]
+        if imported != ROOT and _part(imported) != _part(module) and level[_part(imported)] >= level[_part(module)]
     ]
     assert not wrong, "imports that do not point down docs/architecture.md's layers:\n" + "\n".join(wrong)
 
