@@ -1,7 +1,9 @@
 """Compile speed: parse, resolve, check and emit on synthetic knowledge bases.
 
-Run: `python bench/compile.py [--sizes 1000 10000] [--json out.json]`. For each size it writes a
-synthetic knowledge base, then reports, on the same file:
+Run: `python bench/compile.py [--sizes 100 1000] [--json out.json]`. For each size it writes a
+synthetic knowledge base in one file (one file may hold at most 100,000 tokens, TN111: about
+1,500 task words; `bench/compile_warm.py` times 10,000 words split into files), then reports, on
+the same file:
 - lark's bare parse (a `Lark.parse` building a tree, as lark's users call it; also with the
   garbage collector paused, which is what tnetc does while it parses),
 - tnetc's stages in this process: parse, resolve (merge), check, emit (`--target prompt`),
@@ -114,7 +116,7 @@ def check_wall_time(runs: int = 5) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[100, 1000])
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     bare = lark.Lark(grammar_text(), parser="lalr", lexer="contextual", maybe_placeholders=True)
