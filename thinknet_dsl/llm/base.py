@@ -23,7 +23,8 @@ class Message:
 
 @dataclass(frozen=True)
 class Request:
-    """What to ask: the messages, the reply schema (or None) and sampling settings.
+    """What to ask: the messages, the reply schema (or None), the reply grammar (GBNF, or None)
+    and sampling settings.
 
     `node` labels the request in logs and errors (e.g. the task node being expanded); it is not
     part of the request's identity. `messages` may be given as `{"role", "content"}` dicts.
@@ -32,6 +33,9 @@ class Request:
     messages: tuple[Message, ...]
     schema: dict[str, Any] | None = None
     schema_name: str = "reply"
+    #: The reply's whole language as a GBNF grammar (the node's patterns, bindings and objects), for
+    #: backends that decode under a grammar; None leaves the schema alone to constrain the reply.
+    grammar: str | None = None
     temperature: float | None = None
     max_tokens: int | None = None
     node: str = ""
@@ -117,7 +121,7 @@ def canonical_json(value: Any) -> str:
 
 
 def request_key(request: Request, model: str | None = None) -> str:
-    """The sha256 content hash of what `request` asks (messages, schema, temperature, max tokens).
+    """The sha256 content hash of what `request` asks (messages, schema, grammar, temperature, max tokens).
 
     With `model`, the key also depends on the model (the cache's key); without, it does not (replay's key).
     """
@@ -127,6 +131,8 @@ def request_key(request: Request, model: str | None = None) -> str:
         "temperature": request.temperature,
         "max_tokens": request.max_tokens,
     }
+    if request.grammar is not None:  # a request without one keeps the key it always had
+        content["grammar"] = request.grammar
     if model is not None:
         content["model"] = model
     return hashlib.sha256(canonical_json(content).encode("utf-8")).hexdigest()
