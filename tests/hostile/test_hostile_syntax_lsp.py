@@ -11,10 +11,11 @@ import re
 import sys
 
 import pytest
+from conftest import need_extra
 
-pytest.importorskip("pygls")
-pytest_lsp = pytest.importorskip("pytest_lsp")
+need_extra("lsp", "dev")  # pygls, and pytest-lsp of the test tools
 
+import pytest_lsp  # noqa: E402
 from lsprotocol import types as lsp  # noqa: E402
 from pytest_lsp import ClientServerConfig, LanguageClient, client_capabilities  # noqa: E402
 
