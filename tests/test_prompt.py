@@ -185,29 +185,42 @@ def test_prompt_states_rules_recursion_stop_and_clarify(kit):
     assert "the kit is reported done" in build and "recursing" not in build
 
 
-def test_examples_render_in_source_order_in_the_output_format(kit):
-    text = render_prompt(kit, "PlanAssembly")
-    assert text.index("Long guides are split first.") < text.index("A concrete step becomes actions.")
-    blocks = json_blocks(text)
-    assert {"task": "PlanAssembly", "task_parameters": {"guide": "attach the shade with a screw"}} in blocks
-    assert blocks[-1] == {
+def test_examples_are_given_in_source_order_and_the_shipped_prompt_shows_the_first(kit, tmp_path):
+    emitter = prompt.PromptEmitter(kit)
+    examples = emitter.context("PlanAssembly", emitter.input("PlanAssembly"))["examples"]
+    assert [e["doc"] for e in examples] == ["Long guides are split first.", "A concrete step becomes actions."]
+    assert json.loads(examples[1]["input_json"]) == {
+        "task": "PlanAssembly",
+        "task_parameters": {"guide": "attach the shade with a screw"},
+    }
+    assert json.loads(examples[1]["output_json"]) == {
         "subtask_sequence": [
             {"action": "PickPart", "parameters": {"p": "shade"}},
             {"action": "Fasten", "parameters": {"s": "s_1", "tags": ["tight"]}},
         ]
     }
-    assert blocks[-3] == {
+    text = render_prompt(kit, "PlanAssembly")  # each example shown lengthens every call: one is
+    assert "Long guides are split first." in text and "A concrete step becomes actions." not in text
+    assert json_blocks(text)[-1] == {
         "subtask_sequence": [
             {"action": "PlanAssembly", "parameters": {"guide": "attach the shade"}},
             {"action": "PlanAssembly", "parameters": {"guide": "drive both screws"}},
         ]
     }
+    user = tmp_path / "templates"
+    user.mkdir()
+    every = '{% extends "_base.j2" %}{% block examples %}{% for e in examples %}{{ e.output_json }}\n{% endfor %}'
+    every += "{% endblock %}"
+    (user / "task.j2").write_text(every, encoding="utf-8")
+    shown = render_prompt(kit, "PlanAssembly", templates=user)
+    assert shown.index('"attach the shade"') < shown.index('"p": "shade"')
 
 
 def test_problem_objects_and_description(kit):
     text = render_prompt(kit, "PlanAssembly", problem="lamp")
-    for name in ("shade", "s_1", "s_2"):
-        assert re.search(rf"^- `{name}` \((part|screw)\)", text, re.M), name
+    for name in ("shade", "s_1", "s_2"):  # the copies of a counted object on one line
+        assert re.search(rf"^- (`\w+`, )*`{name}`(, `\w+`)* \((part|screw)\)", text, re.M), name
+    assert re.search(r"^- `s_1`, `s_2` \(screw\): a small screw$", text, re.M)
     assert '"half ball"' in text and '"cup"' in text and "half ping-pong ball" in text
     assert "Make a desk lamp from a shade and two screws." not in text  # only the Manager needs it
     assert "s_3" not in text
@@ -340,7 +353,7 @@ def test_every_shipped_template_uses_exactly_the_variables_supplied(kit):
             variables, referenced = _undeclared(env, todo.pop())
             used |= variables
             todo += referenced
-        assert used == prompt.template_variables(), entry
+        assert used == prompt.template_variables() - {"introduction"}, entry  # said once: in the input JSON
     emitter = prompt.PromptEmitter(kit, "lamp")
     assert set(emitter.context("PlanAssembly", emitter.input("PlanAssembly"))) == prompt.template_variables()
 
@@ -431,3 +444,110 @@ def test_pretty_json_round_trips_and_keeps_lines_short(value):
     for line in text.splitlines():
         if len(line) > 100:  # only a line holding one over-long scalar or key may be wider
             assert line.strip().rstrip(",").count('", "') == 0, line
+
+
+# ----------------------------------------------------------------------------- one node's values
+
+SHOP = """
+domain shop "A workbench."
+type part
+type tool
+action Pick(p: part "the part to pick") {}
+action Place(p: part "the part", onto: part "where it goes", how: text "how", turns: int = 3 "turns") {}
+action Note(what: text "what to note", tags: list[text] "tags") {}
+/// Mount one part.
+task Mount(p: part "the part to mount", onto: part "where it goes", how: text "how to mount it") {
+  subtasks Pick "take the part", Place "put it in place"
+  sequence Pick(p) Place(p, onto, how)
+}
+task Either(a: part "one part", b: part "another part") {
+  subtasks Pick "take one of them"
+  sequence Pick(a)
+  sequence Pick(b) Pick(b)
+}
+task Build(guide: text "what to build") {
+  subtasks Mount "mount one part", Note "note what was done"
+  sequence Mount{1,4} Note
+}
+task Write(guide: text "what to write") {
+  subtasks Note
+  sequence Note
+}
+problem bench {
+  objects { base: part "the base plate"; bolt: part[2] "a bolt" aka "screw"; drill: tool "a drill"; }
+}
+"""
+
+
+@pytest.fixture
+def shop(tmp_path: Path) -> ir.KnowledgeBase:
+    return write(tmp_path, SHOP, "shop.tnet")
+
+
+def sections(text: str) -> dict[str, str]:
+    return {part.split("\n", 1)[0]: part for part in re.split(r"(?m)^(?=# )", text)}
+
+
+def test_the_prompt_states_what_the_patterns_fix_to_the_nodes_values(shop):
+    values = {"p": "bolt_1", "onto": "base", "how": "screw it in"}
+    text = render_prompt(shop, "Mount", values=values, problem="bench")
+    assert sections(text)["# Fixed values"].splitlines()[1:4] == [
+        "The sequences fix these parameters; write exactly:",
+        '- "bolt_1" (this node\'s `p`) for `Pick.p`, `Place.p`',
+        '- "base" (this node\'s `onto`) for `Place.onto`',
+    ]
+    assert '- "screw it in" (this node\'s `how`) for `Place.how`' in text
+    long = render_prompt(shop, "Mount", values={**values, "how": "screw it in " * 5}, problem="bench")
+    assert "- this node's `how` for `Place.how`" in long
+    unknown = render_prompt(shop, "Mount")  # a compile: the values are not known yet
+    assert "- this node's `p` for `Pick.p`, `Place.p`" in unknown
+    either = render_prompt(shop, "Either", values={"a": "base", "b": "bolt_2"}, problem="bench")
+    assert '- "base" (this node\'s `a`) for `Pick(a).p`' in either
+    assert '- "bolt_2" (this node\'s `b`) for `Pick(b).p`' in either
+    assert "# Fixed values" not in render_prompt(shop, "Build", problem="bench")
+
+
+def test_the_output_example_is_a_reply_with_the_nodes_real_values(shop):
+    values = {"p": "bolt_1", "onto": "base", "how": "screw it in"}
+    text = render_prompt(shop, "Mount", values=values, problem="bench")
+    assert json_blocks(sections(text)["# Output format"]) == [
+        {
+            "subtask_sequence": [
+                {"action": "Pick", "parameters": {"p": "bolt_1"}},
+                {"action": "Place", "parameters": {"p": "bolt_1", "onto": "base", "how": "screw it in", "turns": 3}},
+            ]
+        }
+    ]
+    assert "<" not in text.split("# Output format")[1] and "«" not in text
+    build = json_blocks(sections(render_prompt(shop, "Build", problem="bench"))["# Output format"])[0]
+    assert build["subtask_sequence"] == [  # free objects: the problem's, one per parameter; free texts: markers
+        {"action": "Mount", "parameters": {"p": "base", "onto": "bolt_1", "how": "«text»"}},
+        {"action": "Note", "parameters": {"what": "«text»", "tags": ["«text»"]}},
+    ]
+    unknown = json_blocks(sections(render_prompt(shop, "Mount"))["# Output format"])[0]
+    assert unknown["subtask_sequence"][1]["parameters"] == {"p": "«p»", "onto": "«onto»", "how": "«how»", "turns": 3}
+
+
+def test_every_marker_of_a_shipped_example_is_refused_and_a_filled_example_is_accepted(shop):
+    from thinknet_dsl.runtime.validate import ReplyValidator
+    from thinknet_dsl.verify.problem import ProblemContext
+
+    validator = ReplyValidator(ProblemContext(shop, shop.problems["bench"]))
+    values = {"Mount": {"p": "bolt_1", "onto": "base", "how": "screw it in"}, "Either": {"a": "base", "b": "bolt_2"}}
+    for task in shop.tasks:
+        text = render_prompt(shop, task, values=values.get(task), problem="bench")
+        example = json_blocks(sections(text)["# Output format"])[0]
+        found = validator.validate(task, values.get(task, {"guide": "g"}), example)
+        markers = re.findall(r"«[^»]*»", json.dumps(example, ensure_ascii=False))
+        assert [f.code for f in found.findings] == ["TN713"] * len(markers), task
+        assert found.format_ok, task
+
+
+def test_a_prompt_lists_only_the_objects_its_subtasks_can_take(shop):
+    build = sections(render_prompt(shop, "Build", problem="bench"))["# Objects"]
+    assert '- `bolt_1`, `bolt_2` (part): a bolt; also called "screw"' in build
+    assert "`base` (part): the base plate" in build and "drill" not in build
+    mount = render_prompt(shop, "Mount", values={"p": "bolt_1", "onto": "base", "how": "x"}, problem="bench")
+    listed = re.findall(r"`(\w+)`", sections(mount)["# Objects"].split("\n", 2)[2])
+    assert listed == ["base", "bolt_1"]  # the pattern binds every object parameter: only the node's own objects
+    assert "# Objects" not in render_prompt(shop, "Write", problem="bench")  # its subtasks take no object

@@ -163,3 +163,37 @@ def test_findings_carry_the_code_and_span_tnetc_verify_gives_the_same_fault(
     assert alias.ok and [(n.code, n.span) for n in alias.notes] == [("TN710", shop.actions["Pick"].params[0].span)]
     shape = validator.validate("Mount", MOUNT, [])
     assert [(f.code, f.span, f.help) for f in shape.findings] == [(None, None, None)]  # about the reply's text
+
+
+@pytest.mark.parametrize(
+    ("value", "copied"),
+    [("<part>", "<part>"), ("<part> the part to pick", "<part>"), ("«part»", "«part»"), (" «p» ", "«p»")],
+)
+def test_a_placeholder_copied_from_the_prompt_is_refused(validator: ReplyValidator, value: str, copied: str) -> None:
+    found = validator.validate("Mount", MOUNT, steps(("Pick", {"p": value}), ("Place", MOUNT)))
+    assert [(f.code, str(f)) for f in found.findings] == [
+        (
+            "TN713",
+            f'step 1 `Pick`: `p` is "{copied}", copied from the prompt\'s placeholders, not a value: '
+            "write the part itself (the part to pick)",
+        )
+    ]
+    assert found.format_ok and not found.parameters_ok and not found.children
+    assert found.findings[0].span == validator.kb.actions["Pick"].params[0].span
+
+
+def test_a_copied_placeholder_in_a_list_or_a_text_is_refused_and_real_values_are_not(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> None:
+    kb = knowledge_base(
+        tmp_path_factory,
+        "notes",
+        'action Note(what: text "what to note", tags: list[text] = [] "tags") {}\n'
+        'task Log(x: text "x") { subtasks Note; sequence Note }\nproblem p { describe "notes" }\n',
+    )
+    validator = ReplyValidator(ProblemContext(kb, kb.problems["p"]))
+    found = validator.validate("Log", {"x": "a"}, steps(("Note", {"what": "«text»", "tags": ["ok", "<text>"]})))
+    assert [f.code for f in found.findings] == ["TN713", "TN713"]
+    assert ['"«text»"' in str(found.findings[0]), '"<text>"' in str(found.findings[1])] == [True, True]
+    fine = validator.validate("Log", {"x": "a"}, steps(("Note", {"what": "a <b> tag, «quoted» inside", "tags": ["<"]})))
+    assert fine.ok

@@ -27,6 +27,7 @@ from jinja2.loaders import split_template_path
 from jinja2.sandbox import SandboxedEnvironment
 
 from thinknet_dsl.backends.errors import BackendError
+from thinknet_dsl.backends.example import NodeView
 from thinknet_dsl.backends.manifest import Manifest
 from thinknet_dsl.backends.sandbox import BoundedEnvironment, TemplateLimit
 from thinknet_dsl.backends.schema import subtask_description, subtask_params
@@ -52,6 +53,8 @@ TEMPLATE_VARIABLES = frozenset(
         "introduction",
         "input_json",
         "output_example",
+        "fixed",
+        "objects",
         "steps",
         "rules",
         "until",
@@ -68,6 +71,8 @@ TEMPLATE_VARIABLES = frozenset(
 MESSAGE_TEMPLATES = {REPAIR_TEMPLATE: frozenset({"findings"}), FEEDBACK_TEMPLATE: frozenset({"findings"})}
 
 _WIDTH = 100
+#: The width of the input JSON in a prompt and its file: fewer, longer lines (less indentation).
+INPUT_WIDTH = 140
 
 
 class TemplateProblem(BackendError):
@@ -235,14 +240,14 @@ def render_template(name: str, variables: Mapping[str, Any], templates: Path | N
     return _render(template, variables, name)
 
 
-def pretty_json(value: Any, indent: int = 0, column: int | None = None) -> str:
-    """JSON that keeps a value on one line when it fits 100 columns (with a trailing comma), else lays it out.
+def pretty_json(value: Any, indent: int = 0, column: int | None = None, width: int = _WIDTH) -> str:
+    """JSON that keeps a value on one line when it fits `width` columns (with a trailing comma), else lays it out.
 
     `indent` is the indentation of the value's lines, `column` where its first line starts.
     """
     flats: dict[int, str] = {}
     _flat(value, flats)
-    return _layout(value, indent, column, flats)
+    return _layout(value, indent, column, flats, width)
 
 
 def _flat(value: Any, flats: dict[int, str]) -> str:
@@ -264,22 +269,22 @@ def _scalar(value: Any) -> str:
     return _ENCODER.encode(value)
 
 
-def _layout(value: Any, indent: int, column: int | None, flats: dict[int, str]) -> str:
+def _layout(value: Any, indent: int, column: int | None, flats: dict[int, str], width: int) -> str:
     flat = flats.get(id(value)) or _scalar(value)
-    if (indent if column is None else column) + len(flat) < _WIDTH or not isinstance(value, dict | list) or not value:
+    if (indent if column is None else column) + len(flat) < width or not isinstance(value, dict | list) or not value:
         return flat
     inner = indent + 2
     if isinstance(value, dict):
         keys = [_scalar(k) + ": " for k in value]
-        lines = [k + _layout(v, inner, inner + len(k), flats) for k, v in zip(keys, value.values(), strict=True)]
+        lines = [k + _layout(v, inner, inner + len(k), flats, width) for k, v in zip(keys, value.values(), strict=True)]
         brackets = "{}"
     elif any(isinstance(v, dict | list) for v in value):
-        lines = [_layout(v, inner, None, flats) for v in value]
+        lines = [_layout(v, inner, None, flats, width) for v in value]
         brackets = "[]"
     else:  # scalars: as many to a line as fit
         lines = [""]
         for item in (_scalar(v) for v in value):
-            if lines[-1] and inner + len(lines[-1]) + len(item) + 3 > _WIDTH:
+            if lines[-1] and inner + len(lines[-1]) + len(item) + 3 > width:
                 lines.append("")
             lines[-1] += (", " if lines[-1] else "") + item
         brackets = "[]"
@@ -293,13 +298,6 @@ def placeholder(param: ir.Param) -> str:
     return text if param.default is None else f"{text} (default: {json.dumps(param.default, ensure_ascii=False)})"
 
 
-def _sample(type_ref: ir.TypeRef) -> Any:
-    """A placeholder value of a type for the output example: `"<part>"`, or `["<text>"]` for `list[text]`."""
-    if type_ref.name == "list":
-        return [_sample(type_ref.item)] if type_ref.item else []
-    return f"<{type_ref}>"
-
-
 def _param_entry(param: ir.Param) -> dict:
     entry: dict[str, Any] = {"type": str(param.type), "description": param.description}
     if param.default is not None:
@@ -308,7 +306,9 @@ def _param_entry(param: ir.Param) -> dict:
 
 
 def _sequence(steps: list[dict]) -> str:
-    return pretty_json({"subtask_sequence": steps})
+    """A reply laid out one step to a line."""
+    lines = ",\n".join("  " + json.dumps(step, ensure_ascii=False) for step in steps)
+    return '{"subtask_sequence": [\n' + lines + "\n]}" if steps else '{"subtask_sequence": []}'
 
 
 class PromptEmitter:
@@ -325,6 +325,7 @@ class PromptEmitter:
         self._loaded: dict[str, jinja2.Template] = {}
         self._problem_context = self._problem_view()
         self._task_contexts: dict[str, dict] = {}
+        self._views: dict[str, NodeView] = {}
 
     # ------------------------------------------------------------------ templates
 
@@ -410,22 +411,47 @@ class PromptEmitter:
         ]
         return {"name": self.problem.name, "description": self.problem.description, "objects": objects}
 
-    def _output_example(self, data: dict) -> str:
+    def view(self, task: str) -> NodeView:
+        """What the prompts of `task`'s nodes are made from, made once per task."""
+        if task not in self._views:
+            try:
+                self._views[task] = NodeView(self.kb, find_task(self.kb, task), self.problem)
+            except patterns.PatternTooLarge as error:
+                raise BackendError(f"the sequences of task `{task}` are too large: {error}") from None
+        return self._views[task]
+
+    def _objects(self, view: NodeView, values: dict | None) -> list[dict]:
+        """The objects this node's subtasks can take, copies of one counted declaration together."""
+        if self.problem is None:
+            return []
+        instances = self.problem.instances()
+        groups: list[dict] = []
+        for name in view.objects(values):
+            decl = instances[name]
+            if groups and groups[-1]["decl"] is decl:
+                groups[-1]["names"].append(name)
+                continue
+            entry = {"names": [name], "type": decl.type.name, "description": decl.description}
+            groups.append({**entry, "aliases": list(decl.aliases), "decl": decl})
+        return [{k: v for k, v in group.items() if k != "decl"} for group in groups]
+
+    def _node_context(self, task: str, data: dict) -> dict:
+        """The template variables that depend on the node's values (`data["task_parameters"]`)."""
+        view, values = self.view(task), data["task_parameters"]
         first = next((s for s in data["possible_subtask_sequences"] if s), [])
-        steps = []
-        for name in first:
-            params = {
-                p.name: _sample(p.type) if p.default is None else p.default for p in subtask_params(self.kb, name)
-            }
-            steps.append({"action": name, "parameters": params})
-        return _sequence(steps)
+        return {
+            "output_example": _sequence(view.reply(first, values)),
+            "fixed": view.fixed(values),
+            "objects": self._objects(view, values),
+        }
 
     def _example_view(self, example: ir.Example) -> dict:
         steps = [calls.step_of(c.name, subtask_params(self.kb, c.name), c.args) for c in example.output]
+        given = {"task": example.task.name, "task_parameters": dict(example.input)}
         return {
             "name": example.name,
             "doc": example.doc,
-            "input_json": pretty_json({"task": example.task.name, "task_parameters": dict(example.input)}),
+            "input_json": json.dumps(given, ensure_ascii=False),
             "output_json": _sequence(steps),
         }
 
@@ -438,7 +464,6 @@ class PromptEmitter:
                 "domain": {"name": self.kb.domain.name, "description": self.kb.domain.description},
                 "task": task,
                 "introduction": decl.doc,
-                "output_example": self._output_example(data),
                 "steps": {"min": low, "max": high},
                 "rules": list(decl.rules),
                 "until": decl.until,
@@ -452,7 +477,11 @@ class PromptEmitter:
     def context(self, task: str, data: dict, input_json: str | None = None) -> dict:
         """The template variables (`TEMPLATE_VARIABLES`) for `task` with input JSON `data`
         (`input_json`: its text, when already laid out)."""
-        return {**self._task_context(task, data), "input_json": input_json or pretty_json(data)}
+        return {
+            **self._task_context(task, data),
+            **self._node_context(task, data),
+            "input_json": input_json or pretty_json(data, width=INPUT_WIDTH),
+        }
 
     def prompt(
         self, task: str, values: dict | None = None, data: dict | None = None, input_json: str | None = None
@@ -467,7 +496,7 @@ class PromptEmitter:
         """The digest of all the prompt and input JSON of `task` are made from: its template's
         name, its input JSON `data`, the other template variables but the problem's, and
         `made_with`, which stands for the rest (`_made_with`)."""
-        variables = {**self._task_context(task, data), "problem": None}
+        variables = {**self._task_context(task, data), **self._node_context(task, data), "problem": None}
         return hashlib.sha256(json.dumps([made_with, self.template_name(task), data, variables]).encode()).hexdigest()
 
     def _made_with(self, manifest: Manifest) -> str:
@@ -488,7 +517,7 @@ class PromptEmitter:
             names = (f"{task}.json", f"{task}.prompt.txt")
             key = self.made_from(task, data, made_with) if outputs.keeps else ""
             if not outputs.kept(task, key, names):
-                text = pretty_json(data)
+                text = pretty_json(data, width=INPUT_WIDTH)
                 outputs.write(names[0], text + "\n")
                 outputs.write(names[1], self.prompt(task, data=data, input_json=text))
                 outputs.made(task, key)

@@ -117,6 +117,7 @@ CODES: dict[str, Code] = _codes(
     ("TN710", "alias-resolved", Severity.INFO, "A plan names an object by one of its aliases; the object is meant."),
     ("TN711", "tree-sequence-mismatch", E, "A run file's tree leaves do not spell its `subtask_sequence`."),
     ("TN712", "validators-disagree", E, "tnetc and unified-planning judge a plan differently (an internal error)."),
+    ("TN713", "copied-placeholder", E, "A reply gives a placeholder or marker copied from the prompt as a value."),
     ("TN801", "no-capable-robot", E, "No declared robot can perform a step of the plan."),
 )
 

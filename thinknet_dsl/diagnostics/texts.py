@@ -358,6 +358,21 @@ _TEXTS: dict[str, str] = {
         plan (valid or not, or the first step that cannot run). This is an internal error of
         tnetc or of its planning backend, never of the plan: please report it with the plan.
     """,
+    "TN713": """
+        ## What it does
+        Reports a parameter value of an LLM's reply that is a placeholder or marker copied from
+        the prompt instead of a value: a compile-time placeholder (`"<text>"`, `"<part> the part
+        to take"`) or a marker of the prompt's filled example (`"«text»"`, or anything written
+        wholly in `«...»`), also as an item of a list. The reply is refused and the repair prompt
+        says which value was copied.
+
+        ## Why is this bad?
+        A small model copies the output format's example verbatim; a placeholder is well-formed
+        JSON of the right type, so without this check it would become a child node's parameter.
+
+        ## Use instead
+        Write the value itself: your own words for a `text`, one object's name for an object.
+    """,
 }
 
 for _code, _text in _TEXTS.items():

@@ -4,10 +4,10 @@ A reply is `{"subtask_sequence": [{"action": WORD, "parameters": {...}}, ...]}`.
 possible subtasks of the node's task, spell one of the task's `sequence` patterns, give each
 subtask the parameters of its signature with values of the right types, name the problem's
 objects (an alias is resolved to its object and noted), and agree with the arguments the pattern
-binds to the parent's values. `null` for a parameter with a default means the default.
-Each finding is a `Remark` with the code `tnetc verify` gives the same fault in a tree (TN703,
-TN704, TN706, TN709; TN710 for a note) and the `.tnet` span involved; one about the reply's shape
-has no code.
+binds to the parent's values, and give no placeholder or marker copied from the prompt (TN713).
+`null` for a parameter with a default means the default. Each finding is a `Remark` with the code
+`tnetc verify` gives the same fault in a tree (TN703, TN704, TN706, TN709; TN710 for a note) and
+the `.tnet` span involved; one about the reply's shape has no code.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from thinknet_dsl.backends.example import copied_placeholder
 from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.patterns import Automaton, compile_patterns
@@ -131,8 +132,17 @@ class ReplyValidator:
     def _parameters(self, index: int, word: ir.TaskWord, given: dict, result: Validation) -> dict[str, Any]:
         label = f"step {index} `{word.name}`"
         filled = dict(given)
-        reported = []  # the params found missing here, which `bind_call` would report again
+        reported = []  # the params found missing or copied here, which `bind_call` would report again
         for param in word.params:
+            if (copied := copied_placeholder(given.get(param.name))) is not None:
+                reported.append(param.span)
+                message = (
+                    f"{label}: `{param.name}` is {quote(copied)}, copied from the prompt's placeholders, not a value: "
+                    f"write the {param.type} itself" + (f" ({param.description})" if param.description else "")
+                )
+                result.findings.append(Remark(code="TN713", message=message, span=param.span))
+                del filled[param.name]
+                continue
             if given.get(param.name) is not None:
                 continue
             if param.default is not None:
