@@ -113,7 +113,7 @@ class NodeView:
         for name, param in self._params.items():
             value = self._known(values, name)
             if object_type(param.type) is not None:
-                wanted.update(value if isinstance(value, list) else [value])
+                wanted.update(_names(value))
         for position in self.automaton.positions:
             callee = self.kb.task_word(position.name)
             if callee is None:
@@ -125,7 +125,7 @@ class NodeView:
                     continue
                 fixed = bound.get(param.name)
                 if fixed is not None and fixed.value is not None:
-                    wanted.update(fixed.value if isinstance(fixed.value, list) else [fixed.value])
+                    wanted.update(_names(fixed.value))
                 else:
                     wanted.update(self._candidates(kind))
         return [name for name in self.instances if name in wanted]
@@ -167,6 +167,11 @@ class NodeView:
                     params[param.name] = self._sample(param.type, taken)
             steps.append({"action": name, "parameters": params})
         return steps
+
+
+def _names(value: Any) -> list[str]:
+    """The object names a value of an object parameter (or a list of them) gives."""
+    return [v for v in (value if isinstance(value, list) else [value]) if isinstance(v, str)]
 
 
 def _call_text(word: ir.Word) -> str:

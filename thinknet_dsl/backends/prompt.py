@@ -8,8 +8,10 @@ is refused, and a user's file is read only when its real path is inside the fold
 limit. Templates run sandboxed with `StrictUndefined`, bounded in what they make and how long they
 take (`sandbox`); every template problem becomes a `TemplateProblem` naming the template file and
 line. A prompt holds only the task's neighbourhood: the task, its subtasks, their parameters and
-its examples. The same folders hold the runtime's messages (`MESSAGE_TEMPLATES`: the repair prompt
-and the feedback), which `render_template` renders the same way."""
+its examples; and, for one node (`example.NodeView`), what its patterns fix to its values, a reply
+filled with them and the problem's objects its steps can take. The same folders hold the
+runtime's messages (`MESSAGE_TEMPLATES`: the repair prompt and the feedback), which
+`render_template` renders the same way."""
 
 from __future__ import annotations
 
