@@ -29,9 +29,10 @@ from dataclasses import dataclass, replace
 
 from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.model import ir
+from thinknet_dsl.model.calls import PatternBinding, pattern_bindings
 from thinknet_dsl.model.lookup import default_top, start_values
 from thinknet_dsl.verify.findings import Finding, Where
-from thinknet_dsl.verify.grammar import Binding, DecompositionLimit, Env, Grammar, Move, Table, pattern_bindings
+from thinknet_dsl.verify.grammar import DecompositionLimit, Env, Grammar, Move, Table
 from thinknet_dsl.verify.objects import Bound, Objects, bind_call
 from thinknet_dsl.verify.plan import JSON, Node, Step, quote, show_value
 from thinknet_dsl.verify.problem import ProblemContext
@@ -104,7 +105,9 @@ class _TreeChecker:
             self.findings += bound.findings
         return bound
 
-    def conflicts(self, parent: Bound, child: Bound, found: Sequence[Binding]) -> list[tuple[Binding, JSON, JSON]]:
+    def conflicts(
+        self, parent: Bound, child: Bound, found: Sequence[PatternBinding]
+    ) -> list[tuple[PatternBinding, JSON, JSON]]:
         """The bindings a child breaks: (binding, the value it requires, the child's value)."""
         out = []
         for b in found:

@@ -2,7 +2,7 @@
 productions (regular right-hand sides, one position automaton per task), actions the terminals.
 
 Object parameters are attributes: a pattern word `PickPart(part)` says that the child's `part`
-equals its parent's `part` (a `Binding`). A `Grammar` builds each task's `Table` on first use and
+equals its parent's `part` (a `PatternBinding`). A `Grammar` builds each task's `Table` on first use and
 is shared by everything that reads trees and sequences of one knowledge base (`decompose`).
 """
 
@@ -13,8 +13,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 from thinknet_dsl.model import ir, patterns
-from thinknet_dsl.model.calls import PatternBinding as Binding
-from thinknet_dsl.model.calls import pattern_bindings
+from thinknet_dsl.model.calls import PatternBinding, pattern_bindings
 from thinknet_dsl.verify.objects import is_object_type
 from thinknet_dsl.verify.plan import JSON
 
@@ -38,7 +37,7 @@ class Table:
     begin: int
     next: Sequence[Mapping[str, Sequence[int]]]
     final: frozenset[int]
-    bindings: tuple[tuple[Binding, ...], ...]
+    bindings: tuple[tuple[PatternBinding, ...], ...]
     """Per position: the bindings its word writes."""
     links: tuple[tuple[tuple[int, int], ...], ...]
     """Per position: (callee slot, task slot) for object parameters bound to the task's."""
