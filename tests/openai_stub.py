@@ -4,6 +4,7 @@
 `POST /v1/chat/completions` with the next `Step` of its script (then `default`), or with what
 `respond(body)` returns for the request's JSON body, where it returns a `Step`. It records
 every request (path, query, headers and JSON body) and the most requests it held at once.
+`taking(DIALECT)` makes a `respond` for a server that takes only one structured-output dialect.
 """
 
 from __future__ import annotations
@@ -179,6 +180,52 @@ class OpenAIStub:
                         return
 
         return Handler
+
+
+#: How a server that does not take a structured-output dialect says so (llama-cpp-python's answer to
+#: `json_schema`; the others as OpenAI, vLLM and LM Studio word theirs).
+REFUSALS = {
+    "json_schema": (
+        500,
+        "1 validation error for CreateChatCompletionRequest\nresponse_format.type\n  Input should be 'text' or "
+        "'json_object' [type=literal_error, input_value='json_schema', input_type=str]",
+    ),
+    "json_object+schema": (400, "response_format.schema: Extra inputs are not permitted"),
+    "grammar": (400, "Unrecognized request argument supplied: grammar"),
+    "guided": (400, "Unrecognized request argument supplied: guided_json, guided_grammar"),
+    "json": (400, "'response_format.type' must be 'json_schema'"),
+    "none": (400, "this server answers structured requests only"),
+}
+
+
+def dialect_of(body: Any) -> str:
+    """The structured-output dialect a request body is in (as `thinknet_dsl.llm.dialects` names them)."""
+    if "grammar" in body:
+        return "grammar"
+    if "guided_json" in body or "guided_grammar" in body:
+        return "guided"
+    form = body.get("response_format") or {}
+    if form.get("type") == "json_object":
+        return "json_object+schema" if "schema" in form else "json"
+    return "json_schema" if form.get("type") == "json_schema" else "none"
+
+
+def refusal(dialect: str) -> Step:
+    status, message = REFUSALS[dialect]
+    return fault(status, json.dumps({"error": {"message": message, "type": "invalid_request_error"}}))
+
+
+def taking(*dialects: str, then: Callable[[Any], Step | None] | None = None) -> Callable[[Any], Step | None]:
+    """A `respond` for a server that takes only `dialects` and refuses the others (`REFUSALS`); a
+    request it takes gets what `then` returns (else the script's next step)."""
+
+    def respond(body: Any) -> Step | None:
+        dialect = dialect_of(body)
+        if dialect not in dialects:
+            return refusal(dialect)
+        return then(body) if then else None
+
+    return respond
 
 
 def closed_port_url() -> str:

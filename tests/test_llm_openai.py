@@ -347,10 +347,10 @@ def test_a_body_that_is_not_a_completion_is_a_bad_response(body, says):
 def test_a_rejected_request_is_not_retried_and_quotes_the_server():
     body = '{"error": {"message": "Invalid schema for response_format: bad"}}'
     with OpenAIStub([fault(400, body)]) as stub:
-        error = failure(chat(stub.base_url), LLMRejected)
+        error = failure(chat(stub.base_url, structured="json_schema"), LLMRejected)
     assert len(stub.requests) == 1
     assert "HTTP 400" in str(error) and "Invalid schema for response_format: bad" in str(error)
-    assert "response format `json_schema`, try another" in str(error)
+    assert "refused the structured-output dialect `json_schema`; choose another with --structured" in str(error)
 
 
 def test_a_refused_key_is_a_configuration_error():

@@ -18,6 +18,8 @@ from thinknet_dsl.runtime.command import (
     max_depth_option,
     repair_plan_option,
     save,
+    structured_option,
+    structured_options,
 )
 from thinknet_dsl.shell import PLANNERS_MISSING, check_outputs, fail, with_cache_options, write_output
 
@@ -38,9 +40,9 @@ def _folder(report: Path, file: Path, spec: str) -> Path:
         fail(cannot_write(error.filename or folder, error))
 
 
-async def _trials(kb, spec: LLMSpec, problems: list[str], samples: int, base_url: str | None, **options):
-    """The trials of one knowledge base with one spec: one backend per problem, shared by its samples;
-    `options` go to `evaluate`."""
+async def _trials(kb, spec: LLMSpec, problems: list[str], samples: int, backend: dict, **options):
+    """The trials of one knowledge base with one spec: one backend per problem, shared by its samples,
+    made with the `backend` options; `options` go to `evaluate`."""
     from thinknet_dsl.evaluation.run import evaluate
     from thinknet_dsl.runtime import create_llm
     from thinknet_dsl.runtime.noisy import Noisy
@@ -50,7 +52,7 @@ async def _trials(kb, spec: LLMSpec, problems: list[str], samples: int, base_url
     def llm_for(context, sample: int):
         problem = context.problem.name
         if problem not in made:
-            made[problem] = create_llm(spec, context=context, base_url=base_url)
+            made[problem] = create_llm(spec, context=context, **backend)
         shared = made[problem]
         return shared.for_sample(sample) if isinstance(shared, Noisy) else shared  # other faults per sample
 
@@ -80,6 +82,7 @@ async def _trials(kb, spec: LLMSpec, problems: list[str], samples: int, base_url
 @max_calls_option
 @max_depth_option
 @click.option("--base-url", default=None, help="For `openai:` specs (default: $TNETC_LLM_BASE_URL or OpenAI).")
+@structured_option
 @click.option(
     "--json",
     "json_out",
@@ -116,6 +119,7 @@ def evaluate_command(
     max_calls: int,
     max_depth: int,
     base_url: str | None,
+    structured: str,
     json_out: Path | None,
     report: Path | None,
     plot: Path | None,
@@ -137,6 +141,7 @@ def evaluate_command(
     if simulate and simulator is None:
         click.echo("The `sim` extra is not installed: plans are not simulated, so no plan success rate.", err=True)
     limits = Limits(max_calls=max_calls, max_depth=max_depth)
+    backend = {"base_url": base_url, **structured_options(structured)}
     options = {"concurrency": concurrency, "limits": limits, "repair_rounds": repair_plan, "simulate": simulator}
     evaluations = []
     for file in files:
@@ -148,7 +153,7 @@ def evaluate_command(
         for spec in parsed:
             pictures = _folder(report, file, spec.text) if report is not None and simulator is not None else None
             try:
-                trials = asyncio.run(_trials(kb, spec, chosen, samples, base_url, pictures=pictures, **options))
+                trials = asyncio.run(_trials(kb, spec, chosen, samples, backend, pictures=pictures, **options))
             except LLMError as error:
                 fail(f"--llm {spec}: {error}")
             except ImportError:

@@ -29,7 +29,8 @@ from thinknet_dsl.llm.spec import LLMSpec, LLMSpecError, make_llm, parse_spec
 
 if TYPE_CHECKING:
     from thinknet_dsl.llm.cache import CachedLLM
-    from thinknet_dsl.llm.openai import OpenAIChat, strict_schema
+    from thinknet_dsl.llm.dialects import strict_schema
+    from thinknet_dsl.llm.openai import OpenAIChat
     from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
     from thinknet_dsl.llm.replay import Replay, record
 
@@ -37,7 +38,7 @@ if TYPE_CHECKING:
 _LAZY = {
     "CachedLLM": "cache",
     "OpenAIChat": "openai",
-    "strict_schema": "openai",
+    "strict_schema": "dialects",
     "ReplyParseError": "parse",
     "parse_reply": "parse",
     "Replay": "replay",

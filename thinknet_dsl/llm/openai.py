@@ -1,8 +1,10 @@
 """The OpenAI-compatible chat-completions backend (`openai:MODEL`) over httpx.
 
-One protocol serves OpenAI, Ollama, vLLM, llama.cpp's server and LM Studio: `POST
-{base_url}/chat/completions`. The reply schema goes out as a strict `json_schema` response format
-(made strict-compatible by `strict_schema`), or as plain JSON mode, or not at all. Transient
+One protocol serves OpenAI, Ollama, vLLM, llama.cpp's server, llama-cpp-python and LM Studio:
+`POST {base_url}/chat/completions`. The reply's schema or grammar goes out in a structured-output
+dialect (`llm.dialects`): one named (`structured`), or, with `auto`, the first the server takes,
+starting from the one remembered for its base URL (else strict `json_schema`); a refused dialect is
+not retried but replaced by the next, once per run, and the one that works is remembered. Transient
 failures (429, 500, 502, 503, 504, timeouts, connection errors) are retried with exponential
 backoff and jitter, honouring `Retry-After` on 429 and 503; a semaphore caps requests in flight.
 
@@ -35,6 +37,7 @@ import httpx
 from tenacity import AsyncRetrying, RetryCallState, retry_if_exception_type, stop_after_attempt
 
 from thinknet_dsl.base.fileio import JSONLimitError, load_json, max_file_bytes
+from thinknet_dsl.llm import dialects
 from thinknet_dsl.llm.base import (
     LLMBadResponse,
     LLMConfigError,
@@ -48,107 +51,18 @@ from thinknet_dsl.llm.base import (
     Usage,
     excerpt,
 )
+from thinknet_dsl.llm.dialects import AUTO, DIALECTS
 
 log = logging.getLogger("thinknet_dsl.llm")
 
 DEFAULT_BASE_URL = "https://api.openai.com/v1"
 BASE_URL_ENV = "TNETC_LLM_BASE_URL"
 KEY_ENVS = ("TNETC_LLM_API_KEY", "OPENAI_API_KEY")
-RESPONSE_FORMATS = ("json_schema", "json_object", "none")
+#: The older spelling of a dialect (`response_format=`) and the dialect it names.
+RESPONSE_FORMATS = {"json_schema": "json_schema", "json_object": "json", "none": "none"}
 
 _RETRIED = {429, 500, 502, 503, 504}
 _HONOUR_RETRY_AFTER = {429, 503}
-
-#: Keywords OpenAI's strict structured outputs reject (or some compatible servers do); the
-#: runtime validates replies against the full schema afterwards, so nothing is lost.
-_STRICT_DROPPED = frozenset(
-    {
-        "$schema",
-        "$id",
-        "default",
-        "minItems",
-        "maxItems",
-        "uniqueItems",
-        "contains",
-        "minContains",
-        "maxContains",
-        "unevaluatedItems",
-        "minLength",
-        "maxLength",
-        "pattern",
-        "format",
-        "minimum",
-        "maximum",
-        "exclusiveMinimum",
-        "exclusiveMaximum",
-        "multipleOf",
-        "minProperties",
-        "maxProperties",
-        "patternProperties",
-        "propertyNames",
-        "unevaluatedProperties",
-    }
-)
-
-
-def _json_type(value: Any) -> str:
-    for kind, name in ((bool, "boolean"), (int, "integer"), (float, "number"), (str, "string"), (list, "array")):
-        if isinstance(value, kind):
-            return name
-    return "null" if value is None else "object"
-
-
-def _nullable(schema: Any) -> Any:
-    """`schema` that also accepts null (how strict mode spells an optional property)."""
-    if not isinstance(schema, dict):
-        return schema
-    if "anyOf" in schema:
-        return {**schema, "anyOf": [*schema["anyOf"], {"type": "null"}]}
-    kind = schema.get("type")
-    if kind is None:
-        return {"anyOf": [schema, {"type": "null"}]}
-    kinds = kind if isinstance(kind, list) else [kind]
-    if "null" in kinds:
-        return schema
-    out = {**schema, "type": [*kinds, "null"]}
-    if "const" in out:
-        out["enum"] = [out.pop("const")]
-    if "enum" in out:
-        out["enum"] = [*out["enum"], None]
-    return out
-
-
-def strict_schema(schema: Any) -> Any:
-    """A copy of `schema` that OpenAI's strict mode accepts.
-
-    Every object lists all its properties as `required` (optional ones become nullable) and sets
-    `additionalProperties: false`; `oneOf` becomes `anyOf`; `const`/`enum` get an explicit type;
-    keywords strict mode rejects are dropped.
-    """
-    if not isinstance(schema, dict):
-        return schema
-    out: dict[str, Any] = {}
-    for key, value in schema.items():
-        if key in _STRICT_DROPPED:
-            continue
-        if key in ("properties", "$defs", "definitions"):
-            out[key] = {name: strict_schema(sub) for name, sub in value.items()}
-        elif key in ("anyOf", "oneOf"):
-            out["anyOf"] = [strict_schema(sub) for sub in value]
-        elif key == "items":
-            out[key] = [strict_schema(sub) for sub in value] if isinstance(value, list) else strict_schema(value)
-        else:
-            out[key] = value
-    if "type" not in out and ("const" in out or "enum" in out):
-        kinds = sorted({_json_type(v) for v in ([out["const"]] if "const" in out else out["enum"])})
-        out["type"] = kinds[0] if len(kinds) == 1 else kinds
-    if out.get("type") == "object" or "properties" in out:
-        required = set(schema.get("required", ()))
-        properties = out.get("properties", {})
-        out["properties"] = {name: sub if name in required else _nullable(sub) for name, sub in properties.items()}
-        out["required"] = list(properties)
-        out["additionalProperties"] = False
-    return out
 
 
 def retry_after_seconds(value: str | None, now: datetime | None = None) -> float | None:
@@ -262,6 +176,34 @@ class _Secret:
     __str__ = __repr__
 
 
+def _dialect(structured: str, response_format: str | None, json_mode: bool) -> str:
+    """The dialect `structured`, `response_format` (the older spelling) and `json_mode` name together."""
+    named = {structured} - {AUTO}
+    if response_format is not None:
+        if response_format not in RESPONSE_FORMATS:
+            raise LLMConfigError(
+                f"unknown response format `{response_format}`: use one of {', '.join(RESPONSE_FORMATS)}"
+            )
+        named.add(RESPONSE_FORMATS[response_format])
+    if json_mode:
+        named.add("json")
+    if len(named) > 1:
+        first, second = sorted(named)[:2]
+        raise LLMConfigError(f"structured-output dialect `{first}` contradicts `{second}`: choose one")
+    chosen = named.pop() if named else AUTO
+    if chosen not in (AUTO, *DIALECTS):
+        raise LLMConfigError(f"unknown structured-output dialect `{chosen}`: use auto or one of {', '.join(DIALECTS)}")
+    return chosen
+
+
+class _Refused(Exception):
+    """The server refused the request's structured-output field: `status` and its message (`detail`)."""
+
+    def __init__(self, status: int, detail: str) -> None:
+        super().__init__(f"HTTP {status}{detail}")
+        self.status, self.detail = status, detail
+
+
 class _Transient(Exception):
     """A failure worth retrying; after the last attempt it becomes `kind`."""
 
@@ -275,8 +217,10 @@ class OpenAIChat:
 
     `base_url` defaults to `$TNETC_LLM_BASE_URL`, else OpenAI's; the key comes from `api_key`,
     `$TNETC_LLM_API_KEY` or `$OPENAI_API_KEY` and is required only for OpenAI's own URL.
-    `response_format` is `json_schema` (strict by default), `json_object` (`json_mode=True`) or
-    `none`. `timeout` bounds each attempt, connect to last byte, `connect_timeout` its connection;
+    `structured` is the structured-output dialect (`llm.dialects.DIALECTS`), or `auto` (the first the
+    server takes, remembered per base URL unless `remember` is false); `json_mode=True` is `json`,
+    `response_format` the older spelling (`json_schema`, `json_object`, `none`); `strict` makes
+    `json_schema` strict. `timeout` bounds each attempt, connect to last byte, `connect_timeout` its connection;
     `retries` extra attempts wait `backoff` × 2ⁿ plus jitter, or what `Retry-After` says, at most
     `max_wait` s (so a call takes at most `(retries + 1) * timeout + retries * max_wait` s).
     """
@@ -287,9 +231,11 @@ class OpenAIChat:
         *,
         base_url: str | None = None,
         api_key: str | None = None,
-        response_format: str = "json_schema",
+        structured: str = AUTO,
+        response_format: str | None = None,
         json_mode: bool = False,
         strict: bool = True,
+        remember: bool = True,
         timeout: float = 60.0,
         connect_timeout: float = 10.0,
         retries: int = 4,
@@ -299,14 +245,7 @@ class OpenAIChat:
     ) -> None:
         if not model.strip():
             raise LLMConfigError("no model given: write `openai:MODEL`, e.g. `openai:gpt-4o-mini` or `openai:llama3.1`")
-        if json_mode:
-            if response_format not in ("json_schema", "json_object"):
-                raise LLMConfigError(f"json mode contradicts response format `{response_format}`: choose one")
-            response_format = "json_object"
-        if response_format not in RESPONSE_FORMATS:
-            raise LLMConfigError(
-                f"unknown response format `{response_format}`: use one of {', '.join(RESPONSE_FORMATS)}"
-            )
+        structured = _dialect(structured, response_format, json_mode)
         if concurrency < 1 or retries < 0 or timeout <= 0 or connect_timeout <= 0:
             raise LLMConfigError("concurrency must be at least 1, retries at least 0 and timeouts positive")
         parts = _base_parts((base_url or os.environ.get(BASE_URL_ENV) or DEFAULT_BASE_URL).strip())
@@ -320,7 +259,7 @@ class OpenAIChat:
         self.name = f"openai:{self.model}"
         self.base_url = _display_url(parts)
         self.endpoint = f"{self.base_url}/chat/completions"
-        self.response_format, self.strict = response_format, strict
+        self.structured, self.strict, self.remember = structured, strict, remember
         self.timeout, self.connect_timeout = timeout, connect_timeout
         self.retries, self.backoff, self.max_wait = retries, backoff, max_wait
         self.concurrency = concurrency
@@ -329,6 +268,11 @@ class OpenAIChat:
         user, password = unquote(parts.username or ""), unquote(parts.password or "")
         self._auth = httpx.BasicAuth(user, password) if user or password else None  # as httpx does with a URL's
         self._scrub = _Scrubber(key, password, parts.password)
+        # auto: the dialects in the order tried (the remembered one first, read at the first call),
+        # those the server refused in this run, and how many of those were already said
+        self._order: tuple[str, ...] | None = None
+        self._refused: list[str] = []
+        self._said = 0
         # made now, not at the first call, which would wait 100-300 ms more: an httpx client's TLS
         # set-up, and anyio's asyncio backend, which httpcore loads at its first request
         import anyio._backends._asyncio  # noqa: F401
@@ -338,7 +282,7 @@ class OpenAIChat:
 
     def __repr__(self) -> str:
         return (
-            f"OpenAIChat(model={self.model!r}, base_url={self.base_url!r}, response_format={self.response_format!r}, "
+            f"OpenAIChat(model={self.model!r}, base_url={self.base_url!r}, structured={self.structured!r}, "
             f"key={'set' if self._key else 'not set'})"
         )
 
@@ -347,7 +291,7 @@ class OpenAIChat:
         return {
             "name": self.name,
             "base_url": self.base_url,
-            "response_format": self.response_format,
+            "structured": self.structured,
             "strict": self.strict,
             "timeout": self.timeout,
             "connect_timeout": self.connect_timeout,
@@ -360,9 +304,51 @@ class OpenAIChat:
 
     async def complete(self, request: Request) -> Reply:
         client, semaphore = self._session()
-        payload = self.payload(request)
-        attempts = 0
         started = time.perf_counter()
+        async with semaphore:
+            while True:
+                dialect = self.dialect(request)
+                try:
+                    answer, attempts = await self._send(client, request, dialect)
+                    break
+                except _Refused as refusal:
+                    self._refuse(dialect, refusal)
+        self._settle(dialect)
+        return self._reply(answer, time.perf_counter() - started, attempts, dialect)
+
+    async def aclose(self) -> None:
+        if self._client is not None:
+            await self._client.aclose()
+        self._client = self._semaphore = None
+
+    def dialect(self, request: Request) -> str:
+        """The dialect `request` goes out in now: the one named (or the next that can carry it), or,
+        with `auto`, the first the server has not refused, starting from the remembered one."""
+        if self.structured != AUTO:
+            return dialects.usable(self.structured, request)
+        if self._order is None:
+            first = (dialects.remembered(self.base_url) if self.remember else None) or DIALECTS[0]
+            self._order = (first, *(d for d in DIALECTS if d != first))
+        # `none` carries no field, so it is never refused: there is always one left
+        return next(d for d in self._order if d not in self._refused and dialects.applies(d, request))
+
+    def payload(self, request: Request, structured: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The JSON body sent for `request`, with its `structured` output fields (default: those of
+        the dialect it goes out in now)."""
+        body: dict[str, Any] = {"model": self.model, "messages": [asdict(m) for m in request.messages]}
+        if request.temperature is not None:
+            body["temperature"] = request.temperature
+        if request.max_tokens is not None:
+            body["max_tokens"] = request.max_tokens
+        if structured is None:
+            structured = dialects.fields(self.dialect(request), request, self.strict)
+        return body | structured
+
+    async def _send(self, client: httpx.AsyncClient, request: Request, dialect: str) -> tuple[tuple[int, bytes], int]:
+        """The answer to `request` in `dialect` and the attempts it took, transient failures retried."""
+        structured = dialects.fields(dialect, request, self.strict)
+        payload = self.payload(request, structured)
+        attempts = 0
         retrying = AsyncRetrying(
             stop=stop_after_attempt(self.retries + 1),
             wait=self._wait,
@@ -370,38 +356,38 @@ class OpenAIChat:
             before_sleep=self._log_retry(request),
             reraise=True,
         )
-        async with semaphore:
-            try:
-                async for attempt in retrying:
-                    with attempt:
-                        attempts = attempt.retry_state.attempt_number
-                        answer = await self._post(client, payload, request, attempts)
-            except _Transient as failure:
-                tries = f"{attempts} attempt{'s' if attempts > 1 else ''}"
-                message = f"{self.endpoint}: {failure.reason} (gave up after {tries}); {failure.advice}"
-                raise failure.kind(message) from None
-        return self._reply(answer, time.perf_counter() - started, attempts)
+        try:
+            async for attempt in retrying:
+                with attempt:
+                    attempts = attempt.retry_state.attempt_number
+                    answer = await self._post(client, payload, request, attempts, bool(structured))
+        except _Transient as failure:
+            tries = f"{attempts} attempt{'s' if attempts > 1 else ''}"
+            message = f"{self.endpoint}: {failure.reason} (gave up after {tries}); {failure.advice}"
+            raise failure.kind(message) from None
+        return answer, attempts
 
-    async def aclose(self) -> None:
-        if self._client is not None:
-            await self._client.aclose()
-        self._client = self._semaphore = None
+    def _refuse(self, dialect: str, refusal: _Refused) -> None:
+        """The server refused `dialect`: with `auto`, the next one is tried; else an `LLMRejected`."""
+        if self.structured != AUTO:
+            raise LLMRejected(
+                f"{self.endpoint}: {refusal}: the server refused the structured-output dialect `{dialect}`; "
+                f"choose another with --structured (one of {', '.join(DIALECTS)}) or let `auto` find one"
+            )
+        if dialect not in self._refused:
+            self._refused.append(dialect)
+            log.info("%s refused the structured-output dialect %s (%s)", self.endpoint, dialect, refusal)
 
-    def payload(self, request: Request) -> dict[str, Any]:
-        """The JSON body sent for `request`."""
-        body: dict[str, Any] = {"model": self.model, "messages": [asdict(m) for m in request.messages]}
-        if request.temperature is not None:
-            body["temperature"] = request.temperature
-        if request.max_tokens is not None:
-            body["max_tokens"] = request.max_tokens
-        if self.response_format == "json_object":
-            body["response_format"] = {"type": "json_object"}
-        elif self.response_format == "json_schema" and request.schema is not None:
-            name = re.sub(r"[^A-Za-z0-9_-]", "_", request.schema_name)[:64] or "reply"
-            schema = strict_schema(request.schema) if self.strict else request.schema
-            spec = {"name": name, "schema": schema, "strict": self.strict}
-            body["response_format"] = {"type": "json_schema", "json_schema": spec}
-        return body
+    def _settle(self, dialect: str) -> None:
+        """After a reply in `dialect`: say once, in one line, which dialects the server refused since
+        last said, and remember `dialect` for its base URL."""
+        if len(self._refused) == self._said or dialect in self._refused:
+            return
+        refused = ", ".join(self._refused[self._said :])
+        self._said = len(self._refused)
+        kept = self.remember and dialects.remember(self.base_url, dialect)
+        how = "remembered" if kept else "not remembered"
+        log.warning("server at %s refused %s; using %s (%s)", self.base_url, refused, dialect, how)
 
     def _new_client(self) -> httpx.AsyncClient:
         headers = {"Authorization": f"Bearer {self._key.reveal()}"} if self._key else {}
@@ -429,9 +415,10 @@ class OpenAIChat:
         return before_sleep
 
     async def _post(
-        self, client: httpx.AsyncClient, payload: dict, request: Request, attempt: int
+        self, client: httpx.AsyncClient, payload: dict, request: Request, attempt: int, carried: bool
     ) -> tuple[int, bytes]:
-        """One attempt, all of it within `timeout` s: the status and the body of a response under 400."""
+        """One attempt, all of it within `timeout` s: the status and the body of a response under 400.
+        When the payload `carried` a structured-output field, a refusal of it is a `_Refused`."""
         started = time.perf_counter()
         try:
             async with asyncio.timeout(self.timeout), client.stream("POST", self._url, json=payload) as response:
@@ -464,7 +451,10 @@ class OpenAIChat:
         )
         if status < 400:
             return status, body
-        detail = self._server_message(body)
+        text = self._server_text(body)
+        detail = f": {excerpt(text, 200)}" if text.strip() else ""
+        if carried and dialects.refuses(status, text):
+            raise _Refused(status, detail)
         if status in _RETRIED:
             wait = retry_after_seconds(retry_after) if status in _HONOUR_RETRY_AFTER else None
             if status == 429:
@@ -481,10 +471,12 @@ class OpenAIChat:
                 f"{self.endpoint}: HTTP 404{detail}: check the base URL (it usually ends in /v1) "
                 f"and that the server has model `{self.model}`"
             )
-        raise LLMRejected(
-            f"{self.endpoint}: HTTP {status}: the server rejected the request{detail}; if it rejects the "
-            f"response format `{self.response_format}`, try another (json_schema, json_object or none)"
-        )
+        if self._refused:
+            raise LLMRejected(
+                f"{self.endpoint}: HTTP {status}: the server rejected the request without a structured-output "
+                f"field too{detail}; it refused every dialect tried: {', '.join(self._refused)}"
+            )
+        raise LLMRejected(f"{self.endpoint}: HTTP {status}: the server rejected the request{detail}")
 
     async def _read(self, response: httpx.Response) -> bytes:
         """The body, decoded from its content encoding; one over `max_file_bytes()` is an `LLMBadResponse`."""
@@ -503,17 +495,17 @@ class OpenAIChat:
         """The body as scrubbed text, to quote."""
         return self._scrub(body.decode("utf-8", "replace"))
 
-    def _server_message(self, body: bytes) -> str:
-        """`: <the server's error message>` from an error response's body, or empty."""
+    def _server_text(self, body: bytes) -> str:
+        """The server's error message from an error response's body (its `error`, else the body as
+        it is, e.g. FastAPI's `detail`), scrubbed."""
         try:
             error = load_json(body).get("error")
             text = error.get("message") if isinstance(error, dict) else error
         except (ValueError, AttributeError):
-            text = body.decode("utf-8", "replace")
-        text = self._scrub(str(text)) if text else ""
-        return f": {excerpt(text, 200)}" if text.strip() else ""
+            text = None
+        return self._scrub(str(text) if text else body.decode("utf-8", "replace"))
 
-    def _reply(self, answer: tuple[int, bytes], latency: float, attempts: int) -> Reply:
+    def _reply(self, answer: tuple[int, bytes], latency: float, attempts: int, dialect: str) -> Reply:
         status, data = answer
         where = f"{self.endpoint} (HTTP {status})"
         try:
@@ -545,6 +537,7 @@ class OpenAIChat:
             "system_fingerprint": body.get("system_fingerprint"),
             "endpoint": self.endpoint,
             "attempts": attempts,
+            "dialect": dialect,
         }
         model = body.get("model")
         return Reply(

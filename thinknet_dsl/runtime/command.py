@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import click
 
 from thinknet_dsl.compiler.command import usable
+from thinknet_dsl.llm.dialects import AUTO, DIALECTS
 from thinknet_dsl.llm.schemes import SCHEMES, described, listing
 from thinknet_dsl.llm.spec import LLMSpec, LLMSpecError, parse_spec
 from thinknet_dsl.runtime.tree import MAX_TREE_DEPTH
@@ -133,6 +134,28 @@ max_depth_option = click.option(
 max_calls_option = click.option(
     "--max-calls", type=click.IntRange(min=1), default=1000, show_default=True, help="LLM calls per run."
 )
+structured_option = click.option(
+    "--structured",
+    type=click.Choice([AUTO, *DIALECTS]),
+    default=AUTO,
+    show_default=True,
+    help="How requests ask an `openai:` server for replies of their schema or grammar (docs/llm.md): `auto` "
+    f"tries {', '.join(DIALECTS)} in turn, from the one remembered for the server, and remembers the first it "
+    "takes; or name the one your server takes.",
+)
+
+
+def structured_options(structured: str, json_mode: bool = False) -> dict[str, str]:
+    """The backend option `--structured` (and the deprecated `--json-mode`) give: none for `auto`,
+    the backends' default, so that a backend without dialects (`offline`) takes it."""
+    if json_mode:
+        click.echo("--json-mode is deprecated: use --structured json.", err=True)
+        if structured not in (AUTO, "json"):
+            fail(f"--json-mode contradicts --structured {structured}: choose one")
+        structured = "json"
+    return {} if structured == AUTO else {"structured": structured}
+
+
 repair_plan_option = click.option(
     "--repair-plan",
     type=click.IntRange(min=0),
@@ -156,7 +179,8 @@ repair_plan_option = click.option(
     help="The backend: {described}.",
 )
 @click.option("--base-url", default=None, help="The server's base URL (default: $TNETC_LLM_BASE_URL or OpenAI).")
-@click.option("--json-mode", is_flag=True, help="Ask for plain JSON instead of a strict JSON Schema.")
+@structured_option
+@click.option("--json-mode", is_flag=True, help="Deprecated: the same as --structured json.")
 @click.option(
     "--timeout",
     type=click.FloatRange(min=0, min_open=True),
@@ -197,6 +221,7 @@ def plan(
     problem: str,
     llm_text: str,
     base_url: str | None,
+    structured: str,
     json_mode: bool,
     timeout: float | None,
     max_depth: int,
@@ -233,7 +258,7 @@ def plan(
         run = Run.load(out) if resume else start_run(context, spec.text)
         if resume:
             run.reopen()
-        options = {"base_url": base_url, "json_mode": json_mode or None, "timeout": timeout}
+        options = {"base_url": base_url, "timeout": timeout, **structured_options(structured, json_mode)}
         llm = create_llm(spec, context=context, templates=templates, **options)
         planners = planner_llms(kb, spec, context=context, templates=templates, **options)
     except (RunFileError, LLMError) as error:
