@@ -110,3 +110,17 @@ def test_eval_sends_the_dialect_named(run) -> None:
                      "--no-simulate", "--structured", "json_object+schema")  # fmt: skip
     assert result.exit_code == 0, result.output
     assert [dialect_of(r.body) for r in stub.requests] == ["json_object+schema"] * 2
+
+
+def test_a_planner_group_with_its_own_model_starts_from_what_the_manager_found(run, caplog) -> None:
+    with OpenAIStub([reply(TOP), reply(SUB)], respond=taking("json")) as stub:
+        result = run("plan", "--no-cache", "kb.tnet", "--problem", "p", "--llm", "openai:big-model", "--base-url",
+                     stub.base_url)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    sent = [(r.body["model"], dialect_of(r.body)) for r in stub.requests]
+    assert sent[-2:] == [("big-model", "json"), ("small-model", "json")]  # the group's model: nothing refused
+    assert {dialect for _, dialect in sent[:-2]} == {"json_schema", "json_object+schema", "guided"}
+    said = [r.getMessage() for r in caplog.records if "refused" in r.getMessage()]
+    assert said == [
+        f"server at {stub.base_url} refused json_schema, json_object+schema, guided; using json (remembered)"
+    ]
