@@ -2,16 +2,23 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
 from pathlib import Path
 
 import pytest
+from conftest import need_extra
 from jsonschema import Draft202012Validator
+from test_runtime_stub import SHOP as STUB_SHOP
 
-from thinknet_dsl.backends.schema import emit_schemas, reply_schema
+from thinknet_dsl.backends.schema import ReplySchemas, emit_schemas, reply_schema
+from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.model import calls, ir
 from thinknet_dsl.model.lookup import UnknownName
+from thinknet_dsl.runtime import Run, create_llm, expand, start_run
+from thinknet_dsl.runtime.validate import ReplyValidator
 from thinknet_dsl.syntax.load import load
+from thinknet_dsl.verify.problem import ProblemContext
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -173,3 +180,103 @@ def test_every_example_in_examples_validates_against_its_schema():
             checked += 1
     if not checked:
         pytest.skip("the examples declare no `example`")
+
+
+# ----------------------------------------------------------------------------- a node's schema
+
+
+@pytest.fixture(scope="module")
+def stub_shop(tmp_path_factory: pytest.TempPathFactory) -> ir.KnowledgeBase:
+    path = tmp_path_factory.mktemp("stub") / "shop.tnet"
+    path.write_text(STUB_SHOP, encoding="utf-8")
+    return load(path).kb
+
+
+def params_of(step: dict) -> dict:
+    return step["properties"]["parameters"]
+
+
+def test_node_schema_fixes_the_bound_values_of_a_fixed_sequence(stub_shop):
+    schemas = ReplySchemas(stub_shop, "bench")
+    sequence = schemas.schema("Mount", {"p": "shade", "onto": "base"})["properties"]["subtask_sequence"]
+    assert sequence["items"] is False and (sequence["minItems"], sequence["maxItems"]) == (2, 2)
+    pick, place = sequence["prefixItems"]
+    assert params_of(pick)["properties"]["p"] == {"const": "shade", "description": "the part to pick"}
+    assert params_of(place)["properties"]["onto"] == {"const": "base", "description": "where it goes"}
+    assert params_of(place)["required"] == ["p", "onto"]
+    assert params_of(place)["properties"]["turns"]["type"] == "integer"  # not bound: free
+    check = Draft202012Validator(schemas.schema("Mount", {"p": "shade", "onto": "base"}))
+    place_step = {"action": "Place", "parameters": {"p": "shade", "onto": "base"}}
+    assert check.is_valid(reply({"action": "Pick", "parameters": {"p": "shade"}}, place_step))
+    assert not check.is_valid(reply({"action": "Pick", "parameters": {"p": "base"}}, place_step))
+    assert not check.is_valid(reply(place_step, {"action": "Pick", "parameters": {"p": "shade"}}))  # the order
+    assert not check.is_valid(reply({"action": "Pick", "parameters": {"p": "shade"}}))
+    # The task word's schema (no node) leaves them free, as `--target schema` writes it.
+    assert "prefixItems" not in reply_schema(stub_shop, "Mount", "bench")["properties"]["subtask_sequence"]
+
+
+def test_node_schema_offers_each_pattern_word_that_can_stand_at_a_step(stub_shop):
+    schemas = ReplySchemas(stub_shop, "bench")
+    check = Draft202012Validator(schemas.schema("Either", {"a": "shade", "b": "base"}))
+    for part, ok in (("shade", True), ("base", True), ("arm", False)):
+        assert check.is_valid(reply({"action": "Pick", "parameters": {"p": part}})) is ok, part
+    build = schemas.schema("Build", {"guide": "g"})["properties"]["subtask_sequence"]
+    assert (build["minItems"], build["maxItems"]) == (1, 6) and "prefixItems" not in build
+    assert [s["properties"]["action"]["const"] for s in build["items"]["anyOf"]] == ["Mount", "Check", "Build"]
+
+
+def test_node_schema_holds_literals(tmp_path):
+    path = tmp_path / "lit.tnet"
+    path.write_text(SHOP.replace("Pick Drive{1,3}", 'Pick Drive(_, 5, 1.5, true, ["x"])'), encoding="utf-8")
+    resolution = load(path)
+    assert not resolution.diagnostics, resolution.diagnostics
+    check = Draft202012Validator(ReplySchemas(resolution.kb).schema("Assemble", {"guide": "g"}))
+    drive = {"action": "Drive", "parameters": {"s": "s_1", "turns": 5, "speed": 1.5, "tight": True, "notes": ["x"]}}
+    assert check.is_valid(reply(PICK, drive))
+    assert not check.is_valid(reply(PICK, with_params(drive, turns=4)))
+    assert not check.is_valid(reply(PICK, with_params(drive, tight=False)))
+    assert not check.is_valid(reply(PICK, with_params(drive, turns=...)))  # a bound default must be given
+    assert check.is_valid(reply({"action": "Wait", "parameters": {}}))
+
+
+@pytest.fixture(scope="module")
+def offline_runs() -> dict[str, tuple[ProblemContext, Run]]:
+    need_extra("planners")
+    kb = compile_file(EXAMPLES / "assembly.tnet").kb
+    runs = {}
+    for problem in ("desk_lamp", "solar_car"):
+        context = ProblemContext.named(kb, problem)
+
+        async def go(context: ProblemContext = context) -> Run:
+            llm = create_llm("offline", context=context)
+            return await expand(context, start_run(context, llm.name), llm)
+
+        runs[problem] = (context, asyncio.run(go()))
+    return runs
+
+
+@pytest.mark.parametrize("problem", ["desk_lamp", "solar_car"])
+def test_every_offline_reply_fits_its_node_schema_and_a_wrong_bound_value_does_not(offline_runs, problem):
+    context, run = offline_runs[problem]
+    nodes = {path: node for node, path, _ in run.walk()}
+    validator = ReplyValidator(context)
+    wrong = 0
+    for exchange in run.exchanges:
+        node = nodes[exchange.node]
+        check = Draft202012Validator(context.schemas.schema(node.task, node.parameters))
+        answer = json.loads(exchange.reply.text)
+        assert list(check.iter_errors(answer)) == [], exchange.node
+        sequence = check.schema["properties"]["subtask_sequence"]
+        for index, step in enumerate(answer["subtask_sequence"]):
+            item = sequence["prefixItems"][index] if "prefixItems" in sequence else sequence["items"]
+            variants = [v for v in item.get("anyOf", [item]) if v["properties"]["action"]["const"] == step["action"]]
+            for name, value in step["parameters"].items():
+                if not all("const" in params_of(v)["properties"][name] for v in variants):
+                    continue
+                assert all(params_of(v)["properties"][name]["const"] == value for v in variants)
+                steps = list(answer["subtask_sequence"])
+                steps[index] = {"action": step["action"], "parameters": {**step["parameters"], name: f"not {value}"}}
+                assert not check.is_valid(reply(*steps)), (exchange.node, name)
+                assert not validator.validate(node.task, node.parameters, reply(*steps)).ok  # the validator agrees
+                wrong += 1
+    assert wrong >= 10  # the pattern binds many values: each one is pinned

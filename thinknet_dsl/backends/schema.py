@@ -4,16 +4,24 @@ The reply is the Think_Net output format `{"subtask_sequence": [{"action", "para
 Each step is `anyOf` one object schema per possible subtask (OpenAI strict structured outputs
 accept `anyOf`, not `oneOf`); the sequence length comes from the task's patterns. With a
 problem, object-typed parameters accept only the names and aliases of its objects.
+
+A node's schema (`schema(task, values)`, the node's parameter values known) is narrower: each
+step is one of the pattern words that can stand there, the parameters a word binds to the
+parent's values or to literals `const`; a task whose patterns spell one sequence only gets one
+schema per step (`prefixItems`, no further items).
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import Any
 
 from thinknet_dsl.backends.targets import Emitted, Job, target
 from thinknet_dsl.base.output import make_folder, write_file
 from thinknet_dsl.model import ir, patterns
+from thinknet_dsl.model.calls import pattern_bindings
 from thinknet_dsl.model.lookup import find_problem, find_task
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
@@ -41,6 +49,7 @@ class ReplySchemas:
         self.kb = kb
         self.problem = find_problem(kb, problem)
         self._choices: dict[str, list[str]] = {}
+        self._automata: dict[str, patterns.Automaton] = {}
 
     def choices(self, type_name: str) -> list[str]:
         """Names and aliases of the problem's objects of type `type_name` or a subtype."""
@@ -70,16 +79,41 @@ class ReplySchemas:
             schema["default"] = param.default
         return schema
 
-    def step_schema(self, subtask: ir.Subtask) -> dict:
+    def automaton(self, task: str) -> patterns.Automaton:
+        """The automaton of `task`'s patterns (built once)."""
+        if task not in self._automata:
+            self._automata[task] = patterns.compile_patterns(find_task(self.kb, task).sequences)
+        return self._automata[task]
+
+    def fixed(self, word: ir.Word, values: Mapping[str, Any] | None) -> dict[str, Any]:
+        """The parameters pattern word `word` fixes: to literals, and to the parent's `values` where known."""
+        found = {}
+        for binding in pattern_bindings(self.kb, word):
+            if binding.parent is None:
+                found[binding.param] = binding.literal
+            elif values is not None and values.get(binding.parent) is not None:
+                found[binding.param] = values[binding.parent]
+        return found
+
+    def step_schema(self, subtask: ir.Subtask, fixed: Mapping[str, Any] | None = None) -> dict:
+        """One step doing `subtask`, the parameters in `fixed` held to their values."""
         params = subtask_params(self.kb, subtask.name)
+        fixed = fixed or {}
+
+        def param(p: ir.Param) -> dict:
+            schema = self.param_schema(p)
+            if p.name in fixed:
+                schema = {"const": fixed[p.name], **({"description": p.description} if p.description else {})}
+            return schema
+
         step = {
             "type": "object",
             "properties": {
                 "action": {"const": subtask.name},
                 "parameters": {
                     "type": "object",
-                    "properties": {p.name: self.param_schema(p) for p in params},
-                    "required": [p.name for p in params if p.default is None],
+                    "properties": {p.name: param(p) for p in params},
+                    "required": [p.name for p in params if p.default is None or p.name in fixed],
                     "additionalProperties": False,
                 },
             },
@@ -89,15 +123,18 @@ class ReplySchemas:
         description = subtask_description(self.kb, subtask)
         return {"description": description, **step} if description else step
 
-    def schema(self, task: str) -> dict:
-        """The schema of a reply expanding `task`."""
+    def schema(self, task: str, values: Mapping[str, Any] | None = None) -> dict:
+        """The schema of a reply expanding `task`; with `values`, of the node whose parameters have them."""
         decl = find_task(self.kb, task)
         low, high = patterns.length_bounds(decl.sequences)
         sequence: dict = {"type": "array", "minItems": low}
         if high is not None:
             sequence["maxItems"] = high
-        steps = [self.step_schema(s) for s in decl.subtasks]
-        sequence["items"] = {"anyOf": steps} if steps else False
+        if values is None:
+            steps = [self.step_schema(s) for s in decl.subtasks]
+            sequence["items"] = {"anyOf": steps} if steps else False
+        else:
+            sequence.update(self.node_items(task, values))
         where = f":problem:{self.problem.name}" if self.problem else ""
         schema = {
             "$schema": DRAFT,
@@ -114,10 +151,37 @@ class ReplySchemas:
             "additionalProperties": False,
         }
 
+    def steps(self, task: str, positions: Iterable[int], values: Mapping[str, Any]) -> list[dict]:
+        """The distinct step schemas of these positions of `task`'s automaton."""
+        decl = self.kb.tasks[task]
+        subtasks = {s.name: s for s in decl.subtasks}
+        found: dict[str, dict] = {}
+        for q in positions:
+            word = self.automaton(task).positions[q].word
+            step = self.step_schema(
+                subtasks.get(word.call.name, ir.Subtask(name=word.call.name)), self.fixed(word, values)
+            )
+            found.setdefault(json.dumps(step, sort_keys=True), step)
+        return list(found.values())
+
+    def node_items(self, task: str, values: Mapping[str, Any]) -> dict:
+        """`items` (or `prefixItems`) of a node's sequence: the pattern words that can stand at each step."""
+        automaton = self.automaton(task)
+        one = patterns.only_sequence(automaton)
+        if one is not None:
+            return {"prefixItems": [_any(self.steps(task, step, values)) for step in one], "items": False}
+        reached = sorted({q for row in automaton.transitions for targets in row.values() for q in targets})
+        steps = self.steps(task, reached, values)
+        return {"items": _any(steps) if steps else False}
+
     def emit_schema(self, out: Path, task: str) -> Path:
         path = out / f"{task}.schema.json"
         write_file(path, json.dumps(self.schema(task), indent=2, ensure_ascii=False) + "\n")
         return path
+
+
+def _any(schemas: list[dict]) -> dict:
+    return schemas[0] if len(schemas) == 1 else {"anyOf": schemas}
 
 
 def reply_schema(kb: ir.KnowledgeBase, task: str, problem: str | None = None) -> dict:

@@ -41,6 +41,32 @@ def bind_arguments(word: str, params: Sequence[ir.Param], args: Sequence[ir.Arg]
     return binding
 
 
+@dataclass(frozen=True)
+class PatternBinding:
+    """How a pattern word binds one parameter of its callee: to a parameter of the pattern's task
+    (`parent`) or to a literal."""
+
+    param: str
+    parent: str | None
+    literal: ir.LiteralValue | None = None
+
+
+def pattern_bindings(kb: ir.KnowledgeBase, word: ir.Word) -> tuple[PatternBinding, ...]:
+    """What pattern word `word` binds of its callee's parameters: each to a parameter of the pattern's
+    task or to a literal (`_` binds nothing)."""
+    callee = kb.task_word(word.call.name)
+    if callee is None:
+        return ()
+    values = bind_arguments(callee.name, callee.params, word.call.args).values
+    return tuple(
+        PatternBinding(name, value.name)
+        if isinstance(value, ir.ObjectValue)
+        else PatternBinding(name, None, value.value)
+        for name, value in values.items()
+        if not (isinstance(value, ir.ObjectValue) and value.name == ir.UNBOUND)
+    )
+
+
 def plain_value(value: ir.ObjectValue | ir.ConstValue) -> ir.LiteralValue:
     """The JSON value of an argument: an object's name or the literal itself."""
     return value.name if isinstance(value, ir.ObjectValue) else value.value

@@ -361,6 +361,22 @@ def compile_patterns(patterns: Sequence[ir.Pattern]) -> Automaton:
     return Automaton(builder, final | ({len(builder.positions)} if nullable else set()), nullable, patterns)
 
 
+def only_sequence(automaton: Automaton) -> list[list[int]] | None:
+    """If the automaton accepts exactly one word sequence: for each of its steps, the positions that
+    can stand there (several when patterns spell the same word differently); else None."""
+    current, steps = [automaton.start], []
+    while True:
+        table = [automaton.transitions[p] for p in current]
+        names = {name for row in table for name in row}
+        ends = any(p in automaton.accepting for p in current)
+        if not names:
+            return steps if ends else None
+        if ends or len(names) > 1:
+            return None
+        current = sorted({q for row in table for targets in row.values() for q in targets})
+        steps.append(current)
+
+
 # ----------------------------------------------------------------------------- reading patterns
 
 _Bounds = tuple[int, int | None] | None  # None: no sequence fits

@@ -21,6 +21,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from thinknet_dsl.backends.grammars import ReplyGrammars
 from thinknet_dsl.llm.base import LLM, LLMError, Message, Reply, Request, request_key
 from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
 from thinknet_dsl.model.lookup import default_top, start_values
@@ -87,6 +88,7 @@ class _Engine:
         self.planners, self.templates = planners, templates
         self.prompts = context.prompts(templates)
         self.schemas = context.schemas
+        self.grammars = ReplyGrammars(context.schemas)
         self.validator = ReplyValidator(context)
         self.calls = len(run.exchanges)
         self.in_flight = 0
@@ -160,7 +162,8 @@ class _Engine:
         return self.validator.validate(node.task, node.parameters, value), warnings
 
     async def expand_node(self, node: TaskNode, path: str) -> None:
-        schema = self.schemas.schema(node.task)
+        schema = self.schemas.schema(node.task, node.parameters)
+        grammar = self.grammars.gbnf(node.task, node.parameters)
         prompt = self.prompts.prompt(node.task, node.parameters)
         if node.feedback:
             prompt += "\n\n" + feedback_prompt(node.feedback, self.templates)
@@ -171,7 +174,9 @@ class _Engine:
                 return
             self.calls += 1
             started = time.perf_counter()
-            request = Request(tuple(messages), schema=schema, schema_name=f"expand_{node.task}", node=path)
+            request = Request(
+                tuple(messages), schema=schema, schema_name=f"expand_{node.task}", grammar=grammar, node=path
+            )
             self.in_flight += 1
             try:
                 reply = await self.planners.get(node.task, self.llm).complete(request)

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 from functools import cached_property
 
 from thinknet_dsl.model import ir, patterns
-from thinknet_dsl.model.calls import bind_arguments
+from thinknet_dsl.model.calls import PatternBinding as Binding
+from thinknet_dsl.model.calls import pattern_bindings
 from thinknet_dsl.verify.objects import is_object_type
 from thinknet_dsl.verify.plan import JSON
 
@@ -23,15 +24,6 @@ class DecompositionLimit(ValueError):
 
 
 Env = tuple[JSON, ...]  # a task word's object parameters, in declaration order; None: not known yet
-
-
-@dataclass(frozen=True)
-class Binding:
-    """How a pattern word binds one parameter of its callee: to a parent parameter or a literal."""
-
-    param: str
-    parent: str | None
-    literal: JSON = None
 
 
 Move = tuple[int, tuple[tuple[int, int], ...], tuple[tuple[int, JSON], ...]]  # position, links, literals
@@ -58,20 +50,6 @@ class Table:
 def slots(kb: ir.KnowledgeBase, word: ir.TaskWord) -> tuple[str, ...]:
     """A word's object parameters: the attributes the grammar unifies."""
     return tuple(p.name for p in word.params if is_object_type(kb, p.type))
-
-
-def pattern_bindings(kb: ir.KnowledgeBase, word: ir.Word) -> tuple[Binding, ...]:
-    """What pattern word `word` binds of its callee's parameters: each to a parameter of the pattern's
-    task or to a literal (`_` binds nothing)."""
-    callee = kb.task_word(word.call.name)
-    if callee is None:
-        return ()
-    values = bind_arguments(callee.name, callee.params, word.call.args).values
-    return tuple(
-        Binding(name, value.name, None) if isinstance(value, ir.ObjectValue) else Binding(name, None, value.value)
-        for name, value in values.items()
-        if not (isinstance(value, ir.ObjectValue) and value.name == ir.UNBOUND)
-    )
 
 
 class Grammar:
