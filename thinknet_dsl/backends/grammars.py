@@ -196,6 +196,15 @@ class ReplyGrammars:
 
     def __init__(self, schemas: ReplySchemas) -> None:
         self.schemas, self.kb = schemas, schemas.kb
+        self._objects: dict[str, Expr | None] = {}
+
+    def objects(self, type_name: str) -> Expr | None:
+        """One of the names and aliases of the problem's objects of a type (None: it has none), built once."""
+        if type_name not in self._objects:
+            names = self.schemas.choices(type_name)
+            options = tuple(Lit(_json(n)) for n in names)
+            self._objects[type_name] = (Alt(options) if len(options) > 1 else options[0]) if options else None
+        return self._objects[type_name]
 
     def value(self, type_ref: ir.TypeRef, rules: Rules) -> Expr | None:
         """A value of `type_ref` (adding the rules it needs); None if no value fits (no such object)."""
@@ -210,10 +219,9 @@ class ReplyGrammars:
             return Ref(_TYPES[type_ref.name])
         if self.schemas.problem is None:
             return Ref("string")
-        names = self.schemas.choices(type_ref.name)
-        if not names:
+        options = self.objects(type_ref.name)
+        if options is None:
             return None
-        options = Alt(tuple(Lit(_json(n)) for n in names)) if len(names) > 1 else Lit(_json(names[0]))
         known = [rule for rule in rules if rule.startswith("objects-")]
         rule = next((r for r in known if rules[r] == options), f"objects-{len(known) + 1}")
         rules[rule] = options
