@@ -43,11 +43,12 @@ def bind_arguments(word: str, params: Sequence[ir.Param], args: Sequence[ir.Arg]
 
 @dataclass(frozen=True)
 class PatternBinding:
-    """How a pattern word binds one parameter of its callee: to a parent parameter or a literal."""
+    """How a pattern word binds one parameter of its callee: to a parameter of the pattern's task
+    (`parent`) or to a literal."""
 
     param: str
     parent: str | None
-    literal: ir.LiteralValue = None
+    literal: ir.LiteralValue | None = None
 
 
 def pattern_bindings(kb: ir.KnowledgeBase, word: ir.Word) -> tuple[PatternBinding, ...]:
@@ -58,7 +59,7 @@ def pattern_bindings(kb: ir.KnowledgeBase, word: ir.Word) -> tuple[PatternBindin
         return ()
     values = bind_arguments(callee.name, callee.params, word.call.args).values
     return tuple(
-        PatternBinding(name, value.name, None)
+        PatternBinding(name, value.name)
         if isinstance(value, ir.ObjectValue)
         else PatternBinding(name, None, value.value)
         for name, value in values.items()
