@@ -13,7 +13,7 @@ from openai_stub import OpenAIStub, dialect_of, fault, reply, taking
 from thinknet_dsl.base.usercache import default_folder
 from thinknet_dsl.llm import LLMRejected, OpenAIChat, Reply, Request
 from thinknet_dsl.llm import dialects as dialects_module
-from thinknet_dsl.llm.dialects import DIALECTS, refuses, remember, remembered
+from thinknet_dsl.llm.dialects import DIALECTS, refuses, remember, remembered, strict_schema
 
 SCHEMA = {"type": "object", "properties": {"ok": {"type": "boolean"}}, "required": ["ok"], "minProperties": 1}
 GRAMMAR = 'root ::= "{\\"ok\\": true}"'
@@ -212,3 +212,13 @@ def test_a_planted_or_foreign_entry_is_not_used():
 )
 def test_what_counts_as_a_refusal(status, message, expected):
     assert refuses(status, message) is expected
+
+
+def test_strict_schema_turns_a_fixed_sequence_into_items_of_its_steps() -> None:
+    step = {"type": "object", "properties": {"action": {"const": "A"}}, "required": ["action"]}
+    other = {"type": "object", "properties": {"action": {"const": "B"}}, "required": ["action"]}
+    schema = {"type": "array", "prefixItems": [step, other, step], "items": False, "minItems": 3, "maxItems": 3}
+    strict = strict_schema(schema)
+    assert "prefixItems" not in strict and "minItems" not in strict  # strict mode takes neither
+    assert strict["items"] == {"anyOf": [strict_schema(step), strict_schema(other)]}
+    assert strict["items"]["anyOf"][0]["properties"]["action"] == {"const": "A", "type": "string"}

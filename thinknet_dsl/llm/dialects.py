@@ -99,13 +99,18 @@ def strict_schema(schema: Any) -> Any:
 
     Every object lists all its properties as `required` (optional ones become nullable) and sets
     `additionalProperties: false`; `oneOf` becomes `anyOf`; `const`/`enum` get an explicit type;
-    keywords strict mode rejects are dropped.
+    a fixed sequence (`prefixItems`, which strict mode does not take) becomes `items` that are any
+    of its steps; keywords strict mode rejects are dropped (lengths among them). What strict mode
+    cannot say, the reply's validation still checks.
     """
     if not isinstance(schema, dict):
         return schema
     out: dict[str, Any] = {}
+    if "prefixItems" in schema:
+        steps = [strict_schema(sub) for sub in schema["prefixItems"]]
+        out["items"] = {"anyOf": [step for i, step in enumerate(steps) if step not in steps[:i]]}
     for key, value in schema.items():
-        if key in _STRICT_DROPPED:
+        if key in _STRICT_DROPPED or key == "prefixItems" or (key == "items" and "prefixItems" in schema):
             continue
         if key in ("properties", "$defs", "definitions"):
             out[key] = {name: strict_schema(sub) for name, sub in value.items()}
