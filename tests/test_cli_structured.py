@@ -84,7 +84,7 @@ def test_plan_sends_the_dialect_named(run) -> None:
                      stub.base_url, "--structured", "guided")  # fmt: skip
     assert result.exit_code == 0, result.output
     assert [dialect_of(r.body) for r in stub.requests] == ["guided", "guided"]
-    assert all("guided_json" in r.body for r in stub.requests)
+    assert all("guided_grammar" in r.body for r in stub.requests)  # each request carries its node's grammar
 
 
 def test_json_mode_is_structured_json_and_says_it_is_deprecated(run) -> None:
@@ -119,8 +119,8 @@ def test_a_planner_group_with_its_own_model_starts_from_what_the_manager_found(r
     assert result.exit_code == 0, result.output
     sent = [(r.body["model"], dialect_of(r.body)) for r in stub.requests]
     assert sent[-2:] == [("big-model", "json"), ("small-model", "json")]  # the group's model: nothing refused
-    assert {dialect for _, dialect in sent[:-2]} == {"json_schema", "json_object+schema", "guided"}
+    assert {dialect for _, dialect in sent[:-2]} == {"json_schema", "json_object+schema", "grammar", "guided"}
     said = [r.getMessage() for r in caplog.records if "refused" in r.getMessage()]
     assert said == [
-        f"server at {stub.base_url} refused json_schema, json_object+schema, guided; using json (remembered)"
+        f"server at {stub.base_url} refused json_schema, json_object+schema, grammar, guided; using json (remembered)"
     ]

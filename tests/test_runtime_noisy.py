@@ -204,7 +204,7 @@ def lamp_run(kb: ir.KnowledgeBase, spec: str) -> Run:
 def test_a_noisy_offline_run_is_repaired_and_reproducible(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)  # Fast Downward writes its scratch files into the working directory
     kb = compile_file(ASSEMBLY).kb
-    spec = "noisy:offline?rate=0.5&seed=2"  # draws follow the prompts: with seed 1 a node draws three faults
+    spec = "noisy:offline?rate=0.5&seed=4"  # draws follow the requests (prompt, schema, grammar): a seed that repairs
     run = lamp_run(kb, spec)
     injected = [e for e in run.exchanges if e.reply.meta["injected"]]
     refused = [e for e in run.exchanges if not e.accepted]
