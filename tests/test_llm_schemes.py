@@ -96,7 +96,8 @@ def test_the_help_lists_the_registered_schemes(echo: Scheme) -> None:
     for scheme in SCHEMES.values():
         assert f"`{scheme.form}` ({scheme.summary})" in shown
     cached = re.search(r"when the backend allows it \(([^)]*)\)", shown)
-    assert cached is not None and cached.group(1) == ("`openai:`, `echo:`" if echo.cacheable else "`openai:`")
+    cacheable = "`openai:`, `local:`" + (", `echo:`" if echo.cacheable else "")
+    assert cached is not None and cached.group(1) == cacheable
     shown = " ".join(CliRunner().invoke(main, ["eval", "--help"], terminal_width=1000).output.split())
     assert "echo:MODEL" in shown and "noisy:SPEC?rate=R&seed=S&faults=F,..." in shown
 
@@ -106,8 +107,8 @@ def test_a_bad_spec_is_one_error_naming_it_where_and_the_schemes(echo: Scheme, p
     assert result.exit_code == 2 and result.stdout == ""
     assert result.stderr.splitlines() == [
         "error: LLM spec `noisy:ecoh:big-model?rate=0.2`, column 7: unknown LLM backend `ecoh`; did you mean "
-        "`echo`? (the schemes: openai:MODEL, replay:RUN.json, offline, noisy:SPEC?rate=R&seed=S&faults=F,..., "
-        "echo:MODEL)"
+        "`echo`? (the schemes: openai:MODEL, replay:RUN.json, local:PATH.gguf, offline, "
+        "noisy:SPEC?rate=R&seed=S&faults=F,..., echo:MODEL)"
     ]
     assert not (tmp_path / "run.json").exists() and CALLS == []
     result = plan("--llm", "echo:big-model", "--base-url", "http://127.0.0.1:9/v1")
@@ -139,7 +140,12 @@ def test_the_parsed_spec() -> None:
         ("noisy:offline:x", 14, "nothing may follow `offline`: write offline"),
         ("noisy:replay:", 14, "no recorded run after `replay:`: write replay:RUN.json"),
         ("repaly:run.json", 1, "unknown LLM backend `repaly`; did you mean `replay`?"),
-        (" ", 1, "the spec is empty: write SCHEME:TARGET (the schemes: openai:MODEL, replay:RUN.json, offline, noisy:"),
+        (
+            " ",
+            1,
+            "the spec is empty: write SCHEME:TARGET "
+            "(the schemes: openai:MODEL, replay:RUN.json, local:PATH.gguf, offline, noisy:",
+        ),
         ("noisy:", 7, "no model to wrap after `noisy:`"),
     ],
 )

@@ -33,7 +33,11 @@ def test_replay_spec(tmp_path):
             {},
             "column 1: unknown LLM backend `opnai`; did you mean `openai`? (the schemes: openai:MODEL,",
         ),
-        ("http:foo", {}, "unknown LLM backend `http` (the schemes: openai:MODEL, replay:RUN.json, offline, noisy:"),
+        (
+            "http:foo",
+            {},
+            "unknown LLM backend `http` (the schemes: openai:MODEL, replay:RUN.json, local:PATH.gguf, offline, noisy:",
+        ),
         (
             "gpt-4o",
             {},

@@ -10,7 +10,7 @@ The factory is a callable or, so that a backend's imports (httpx) load only when
 text after the colon; for a wrapper, the backend made from the spec it wraps), the caller's options
 its keyword-only parameters accept, and those of `spec` (the parsed `LLMSpec`) and of the context's
 entries (the runtime's `kb`, `problem`, `templates`) that it declares. The library registers
-`openai` and `replay` here; the runtime registers `offline` and `noisy` when it is imported.
+`openai`, `replay` and `local` here; the runtime registers `offline` and `noisy` when it is imported.
 """
 
 from __future__ import annotations
@@ -97,5 +97,15 @@ register(
         "the replies recorded in a run file",
         "thinknet_dsl.llm.replay:Replay",
         target="recorded run",
+    )
+)
+register(
+    Scheme(
+        "local",
+        "local:PATH.gguf",
+        "a GGUF model run in-process by llama-cpp-python, e.g. `local:gemma-3-270m`",
+        "thinknet_dsl.llm.local:LocalModel",
+        target="model file",
+        cacheable=True,
     )
 )
