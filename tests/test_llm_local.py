@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from jsonschema import Draft202012Validator
 
-from thinknet_dsl.llm import LLMConfigError, Request, make_llm, parse_spec
+from thinknet_dsl.llm import LLMConfigError, LLMError, Request, make_llm, parse_spec
 from thinknet_dsl.llm.schemes import SCHEMES
 
 ASK = ({"role": "user", "content": "Is the lamp assembled? Answer in JSON."},)
@@ -91,3 +91,13 @@ def test_without_a_grammar_the_schema_decides_the_reply(gemma) -> None:
     reply = asyncio.run(gemma.complete(Request(ASK, schema=schema, node="n")))
     Draft202012Validator(schema).validate(json.loads(reply.text))  # the length bounds too
     assert reply.meta["constraint"] == "schema" and reply.model == "gemma-3-270m"
+
+
+@pytest.mark.realmodel
+def test_a_grammar_llama_cpp_cannot_read_is_an_error_naming_the_node_not_a_crash(gemma) -> None:
+    request = Request(ASK, grammar="root ::= undefined-rule", node="LOAD/1:Pick")
+    with pytest.raises(
+        LLMError, match=r"node 'LOAD/1:Pick': llama\.cpp cannot read the grammar of the reply's grammar"
+    ):
+        asyncio.run(gemma.complete(request))
+    assert json.loads(asyncio.run(gemma.complete(Request(ASK, node="n"))).text) is not None  # and it still answers

@@ -78,8 +78,20 @@ class _Model:
             self.llama = llama_cpp.Llama(model_path=str(path), n_ctx=n_ctx, verbose=False)
         except (ValueError, RuntimeError) as error:
             raise LLMConfigError(f"`{path}` is not a model llama.cpp can load: {error}") from None
-        self.grammar = llama_cpp.LlamaGrammar
+        self.llama_cpp = llama_cpp
         self.lock = threading.Lock()
+
+    def parses(self, grammar: Any) -> bool:
+        """Whether llama.cpp reads `grammar` (decoding under one it cannot read would crash the process).
+
+        It is read as `LlamaSampler.add_grammar` reads it, through llama-cpp-python 0.3.36's internals."""
+        llama_cpp = self.llama_cpp
+        vocab = self.llama._model.vocab
+        sampler = llama_cpp.llama_sampler_init_grammar(vocab, grammar._grammar.encode(), grammar._root.encode())
+        if not sampler:
+            return False
+        llama_cpp.llama_sampler_free(sampler)
+        return True
 
 
 _MODELS: dict[tuple[Path, int], _Model] = {}
@@ -159,18 +171,20 @@ class LocalModel:
         """Nothing to free: the model stays loaded for the process's other backends and runs."""
 
     def _grammar(self, request: Request, constraint: str) -> Any:
-        grammar = self._model.grammar
+        """The grammar the reply is decoded under; one llama.cpp cannot read is an `LLMError` naming the node."""
+        grammar, where = self._model.llama_cpp.LlamaGrammar, f"{self.name}: node {request.node!r}"
         try:
             if constraint == "grammar":
-                return grammar.from_string(request.grammar, verbose=False)
-            if constraint == "schema":
-                return grammar.from_json_schema(json.dumps(request.schema), verbose=False)
+                made = grammar.from_string(request.grammar, verbose=False)
+            elif constraint == "schema":
+                made = grammar.from_json_schema(json.dumps(request.schema), verbose=False)
+            else:
+                made = grammar.from_string(self._model.llama_cpp.llama_grammar.JSON_GBNF, verbose=False)
         except (ValueError, KeyError, TypeError, RecursionError) as error:
-            reason = f"the reply's {constraint} gives no grammar: {error}"
-            raise LLMError(f"{self.name}: node {request.node!r}: {reason}") from None
-        from llama_cpp.llama_grammar import JSON_GBNF
-
-        return grammar.from_string(JSON_GBNF, verbose=False)
+            raise LLMError(f"{where}: the reply's {constraint} gives no grammar: {error}") from None
+        if not self._model.parses(made):
+            raise LLMError(f"{where}: llama.cpp cannot read the grammar of the reply's {constraint}")
+        return made
 
     def _complete(self, request: Request, constraint: str) -> dict[str, Any]:
         grammar = self._grammar(request, constraint)
