@@ -100,4 +100,5 @@ def test_a_grammar_llama_cpp_cannot_read_is_an_error_naming_the_node_not_a_crash
         LLMError, match=r"node 'LOAD/1:Pick': llama\.cpp cannot read the grammar of the reply's grammar"
     ):
         asyncio.run(gemma.complete(request))
-    assert json.loads(asyncio.run(gemma.complete(Request(ASK, node="n"))).text) is not None  # and it still answers
+    after = asyncio.run(gemma.complete(Request(ASK, grammar='root ::= "{\\"ok\\": true}"', node="n")))
+    assert json.loads(after.text) == {"ok": True}  # and the model still answers
