@@ -9,6 +9,7 @@ every request (path, query, headers and JSON body) and the most requests it held
 
 from __future__ import annotations
 
+import asyncio
 import json
 import socket
 import threading
@@ -234,3 +235,15 @@ def closed_port_url() -> str:
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
     return f"http://127.0.0.1:{port}/v1"
+
+
+def ask_all(llm: Any, requests: Any) -> list[Any]:
+    """The replies of `llm` (an `OpenAIChat`) to `requests`, sent at once; the client is closed after."""
+
+    async def go() -> list[Any]:
+        try:
+            return list(await asyncio.gather(*(llm.complete(r) for r in requests)))
+        finally:
+            await llm.aclose()
+
+    return asyncio.run(go())

@@ -3,12 +3,11 @@
 
 from __future__ import annotations
 
-import asyncio
 import json
 import logging
 
 import pytest
-from openai_stub import OpenAIStub, dialect_of, fault, reply, taking
+from openai_stub import OpenAIStub, ask_all, dialect_of, fault, reply, taking
 
 from thinknet_dsl.base.usercache import default_folder
 from thinknet_dsl.llm import LLMRejected, OpenAIChat, Reply, Request
@@ -55,13 +54,7 @@ def chat(base_url: str, **options) -> OpenAIChat:
 
 
 def ask(llm: OpenAIChat, *requests: Request) -> list[Reply]:
-    async def go() -> list[Reply]:
-        try:
-            return list(await asyncio.gather(*(llm.complete(r) for r in requests or (REQUEST,))))
-        finally:
-            await llm.aclose()
-
-    return asyncio.run(go())
+    return ask_all(llm, requests or (REQUEST,))
 
 
 def fallback_lines(caplog) -> list[str]:

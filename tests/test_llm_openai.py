@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
 import json
 import logging
 import time
@@ -12,7 +11,7 @@ from pathlib import Path
 
 import pytest
 from jsonschema import Draft202012Validator
-from openai_stub import OpenAIStub, closed_port_url, fault, reply
+from openai_stub import OpenAIStub, ask_all, closed_port_url, fault, reply
 
 from thinknet_dsl.backends.schema import reply_schema
 from thinknet_dsl.llm import (
@@ -72,13 +71,7 @@ def chat(base_url: str, **options) -> OpenAIChat:
 
 
 def ask(llm: OpenAIChat, *requests: Request) -> list[Reply]:
-    async def go() -> list[Reply]:
-        try:
-            return list(await asyncio.gather(*(llm.complete(r) for r in requests or (REQUEST,))))
-        finally:
-            await llm.aclose()
-
-    return asyncio.run(go())
+    return ask_all(llm, requests or (REQUEST,))
 
 
 def failure(llm: OpenAIChat, kind: type[LLMError] = LLMError) -> LLMError:
