@@ -11,3 +11,16 @@ manager Top
 planner cheap { tasks Sub  model "small-model" }
 problem p { goal { done } }
 """
+
+#: One error, TN201 at 6:12: `PickPrt` is misspelt (the cache must never hide it).
+BROKEN = """\
+type part
+predicate hand_empty
+predicate holding(p: part)
+action PickPart(p: part) { requires hand_empty effect holding(p) }
+task Assemble(p: part) {
+  subtasks PickPrt
+  sequence PickPrt(p)
+}
+manager Assemble
+"""

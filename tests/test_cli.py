@@ -10,24 +10,13 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from snippets import BROKEN
 
 from thinknet_dsl.cli import main
 
 ROOT = Path(__file__).parent.parent
 ASSEMBLY = ROOT / "examples" / "assembly.tnet"
 REFERENCE = ROOT.parent / "shared" / "reference" / "think_net_prompt" / "planner_LOAD.json"
-
-BROKEN = """\
-type part
-predicate hand_empty
-predicate holding(p: part)
-action PickPart(p: part) { requires hand_empty effect holding(p) }
-task Assemble(p: part) {
-  subtasks PickPrt
-  sequence PickPrt(p)
-}
-manager Assemble
-"""
 
 
 @pytest.fixture

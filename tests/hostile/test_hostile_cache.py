@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pytest
 from openai_stub import OpenAIStub, reply
+from snippets import BROKEN
 
 from thinknet_dsl.base import usercache
 from thinknet_dsl.base.limits import MAX_NESTING
@@ -33,17 +34,6 @@ from thinknet_dsl.llm.base import request_key
 
 ROOT = Path(__file__).parents[2]
 
-BROKEN = """\
-type part
-predicate hand_empty
-predicate holding(p: part)
-action PickPart(p: part) { requires hand_empty effect holding(p) }
-task Assemble(p: part) {
-  subtasks PickPrt
-  sequence PickPrt(p)
-}
-manager Assemble
-"""
 #: What `tnetc check` must report for BROKEN, whatever the cache holds.
 TRUE_ERROR = "kb.tnet:6:12: TN201"
 
