@@ -44,12 +44,15 @@ ACTIONS = {
         params=(ir.Param(name="on", type=ir.TypeRef(name="bool"), default=True), ir.Param(name="notes", type=LIST)),
     ),
 }
+#: Free text: anything but a text that begins like the prompt's placeholders (`«text»`, `<text>`),
+#: which the grammar refuses (and validation would, TN713).
+TEXT = st.text(max_size=6).filter(lambda text: not text.startswith(("«", "<")))
 VALUES = {
-    "A": st.fixed_dictionaries({"p": st.text(max_size=6)}),
+    "A": st.fixed_dictionaries({"p": TEXT}),
     "B": st.fixed_dictionaries(
         {"n": st.integers(-(10**12), 10**12), "x": st.floats(allow_nan=False, allow_infinity=False) | st.integers()}
     ),
-    "C": st.fixed_dictionaries({"on": st.booleans(), "notes": st.lists(st.text(max_size=3), max_size=3)}),
+    "C": st.fixed_dictionaries({"on": st.booleans(), "notes": st.lists(TEXT, max_size=3)}),
 }
 
 
@@ -186,6 +189,20 @@ def test_a_wrong_value_or_layout_is_refused(pattern: ir.Pattern, data) -> None:
     missing = [*steps[:i], {"action": words[i], "parameters": {}}, *steps[i + 1 :]]
     assert not parse(json.dumps({"subtask_sequence": missing}))
     assert not parse(json.dumps({"subtask_sequence": steps}, indent=1))  # the layout is fixed
+
+
+@pytest.mark.parametrize("ascii_only", [False, True])
+@pytest.mark.parametrize("text", ["«text»", "«list[text]»", "<text>", "<part>"])
+def test_a_text_that_begins_like_a_placeholder_cannot_be_decoded(text: str, ascii_only: bool) -> None:
+    from thinknet_dsl.backends.example import copied_placeholder
+
+    parse = accepts(ReplyGrammars(ReplySchemas(task_kb(ir.Word(call=ir.Call(name="A"))))).lark("T"))
+    reply = {"subtask_sequence": [{"action": "A", "parameters": {"p": text}}]}
+    assert copied_placeholder(text) is not None  # what validation refuses
+    assert not parse(json.dumps(reply, ensure_ascii=ascii_only))
+    for kept in (f"x{text}", "a «quoted» word", "1 < 2", "é"):  # elsewhere, and other first characters, are text
+        reply["subtask_sequence"][0]["parameters"]["p"] = kept
+        assert parse(json.dumps(reply, ensure_ascii=ascii_only)), kept
 
 
 def test_no_grammar_when_no_reply_fits(tmp_path: Path) -> None:

@@ -72,15 +72,40 @@ Expr = Lit | Chars | Ref | Seq | Alt | Rep
 Rules = dict[str, Expr]
 """Rules by name (lowercase letters, digits and `-`), `root` first."""
 
+_HEX = Chars("0-9a-fA-F")
 _STRING_CHAR = Alt(
     (
         Chars('^"\\\\\\x00-\\x1f'),
-        Seq((Lit("\\"), Alt((Chars('"\\\\/bfnrt'), Seq((Lit("u"),) + (Chars("0-9a-fA-F"),) * 4))))),
+        Seq((Lit("\\"), Alt((Chars('"\\\\/bfnrt'), Seq((Lit("u"),) + (_HEX,) * 4))))),
+    )
+)
+#: A free text's first character: anything but `«` and `<` (also as `\u00ab`, `\u003c`), which begin
+#: the prompt's placeholders (`«text»`, `<text>`), so that a copied placeholder cannot be decoded (TN713).
+_TEXT_FIRST = Alt(
+    (
+        Chars('^"\\\\\\x00-\\x1f«<'),
+        Seq((Lit("\\"), Chars('"\\\\/bfnrt'))),
+        Seq((Lit("\\u"), Chars("1-9a-fA-F"), _HEX, _HEX, _HEX)),
+        Seq((Lit("\\u0"), Chars("1-9a-fA-F"), _HEX, _HEX)),
+        Seq(
+            (
+                Lit("\\u00"),
+                Alt(
+                    (
+                        Seq((Chars("0-24-9b-fB-F"), _HEX)),
+                        Seq((Lit("3"), Chars("0-9abd-fABD-F"))),
+                        Seq((Chars("aA"), Chars("0-9ac-fAC-F"))),
+                    )
+                ),
+            )
+        ),
     )
 )
 _INTEGER = Seq((Rep(Lit("-"), "?"), Alt((Lit("0"), Seq((Chars("1-9"), Rep(Chars("0-9"), "*")))))))
 _BASE: Rules = {
     "string": Seq((Lit('"'), Rep(Ref("char"), "*"), Lit('"'))),
+    "text": Seq((Lit('"'), Rep(Seq((Ref("text-first"), Rep(Ref("char"), "*"))), "?"), Lit('"'))),
+    "text-first": _TEXT_FIRST,
     "char": _STRING_CHAR,
     "integer": _INTEGER,
     "number": Seq(
@@ -92,7 +117,7 @@ _BASE: Rules = {
     ),
     "boolean": Alt((Lit("true"), Lit("false"))),
 }
-_TYPES = {"text": "string", "int": "integer", "float": "number", "bool": "boolean"}
+_TYPES = {"text": "text", "int": "integer", "float": "number", "bool": "boolean"}
 
 
 def _json(value: Any) -> str:

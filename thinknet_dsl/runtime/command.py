@@ -141,7 +141,8 @@ structured_option = click.option(
     show_default=True,
     help="How requests ask an `openai:` server for replies of their schema or grammar (docs/llm.md): `auto` "
     f"tries {', '.join(DIALECTS)} in turn, from the one remembered for the server, and remembers the first it "
-    "takes; or name the one your server takes.",
+    "takes; or name the one your server takes. For `local:`, what replies are decoded under (`auto`: the "
+    "node's grammar; `json_schema`: its schema's; `json`: any JSON; `none`: free text).",
 )
 
 
