@@ -57,6 +57,19 @@ def test_an_identical_request_is_answered_from_the_cache(tmp_path):
     assert entry["reply"]["text"] == '{"n": 1}' and entry["request"]["messages"][0]["content"] == "Expand Assemble."
 
 
+def test_a_named_dialect_keeps_its_replies_apart(tmp_path):
+    with OpenAIStub([reply('{"n": 1}'), reply('{"n": 2}'), reply('{"n": 3}')]) as stub:
+        (default,) = ask(cached(stub, tmp_path), REQUEST)
+        as_json = CachedLLM(OpenAIChat("stub-model", base_url=stub.base_url, structured="json"), tmp_path)
+        (plain,) = ask(as_json, REQUEST)  # the same request, decoded otherwise: not the default's reply
+        (again,) = ask(
+            CachedLLM(OpenAIChat("stub-model", base_url=stub.base_url, structured="json"), tmp_path), REQUEST
+        )
+    assert (default.text, plain.text, again.text) == ('{"n": 1}', '{"n": 2}', '{"n": 2}')
+    assert not plain.cached and again.cached and len(stub.requests) == 2
+    assert as_json.name == "openai:stub-model (json)"
+
+
 @pytest.mark.parametrize(
     ("model", "change"),
     [

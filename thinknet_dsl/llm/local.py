@@ -166,7 +166,8 @@ class LocalModel:
             known = ", ".join(DIALECTS)
             raise LLMConfigError(f"no structured-output dialect `{structured}`: use {AUTO} or one of {known}")
         self.target = target.strip()
-        self.name = f"local:{self.target}"
+        # a named decoding is part of the name, which keys the cache: its replies are not the default's
+        self.name = f"local:{self.target}" + ("" if structured == AUTO else f" ({structured})")
         self.path = model_path(self.target)
         self.n_ctx, self.max_tokens, self.structured = n_ctx, max_tokens, structured
         self._model = _model(self.path, n_ctx)  # loaded now: a bad file is a configuration error, before any call

@@ -256,7 +256,8 @@ class OpenAIChat:
                 f"(a local server such as Ollama needs none: pass its --base-url)"
             )
         self.model = model.strip()
-        self.name = f"openai:{self.model}"
+        # a named dialect is part of the name, which keys the cache: `json` replies are not `json_schema` ones
+        self.name = f"openai:{self.model}" + ("" if structured == AUTO else f" ({structured})")
         self.base_url = _display_url(parts)
         self.endpoint = f"{self.base_url}/chat/completions"
         self.structured, self.strict, self.remember = structured, strict, remember
