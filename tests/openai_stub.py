@@ -247,3 +247,59 @@ def ask_all(llm: Any, requests: Any) -> list[Any]:
             await llm.aclose()
 
     return asyncio.run(go())
+
+
+#: The text a schema-follower writes wherever its schema asks for a string it leaves free.
+NEUTRAL_TEXT = "as the guide says"
+
+
+def sent_schema(body: Any) -> Any:
+    """The JSON Schema a request body asks its reply to follow, in whichever dialect it is sent
+    (None for one without a schema)."""
+    form = body.get("response_format") or {}
+    if form.get("type") == "json_schema":
+        return form["json_schema"]["schema"]
+    return form.get("schema") or body.get("guided_json")
+
+
+def instance_of(schema: Any, root: Any = None) -> Any:
+    """A value `schema` allows, made from the schema alone, the same every time: a `const`, the first
+    of an `enum` or an `anyOf`/`oneOf`, the first type of a list that is not null, every `prefixItems`
+    step, `minItems` of the `items` (none without it), the required properties, `NEUTRAL_TEXT` for
+    a free string, the `minimum` (else 0) for a number and false for a boolean."""
+    root = schema if root is None else root
+    if schema is True or not isinstance(schema, dict):
+        return None
+    if "$ref" in schema:
+        target = root
+        for part in schema["$ref"].removeprefix("#/").split("/"):
+            target = target[part] if part else target
+        return instance_of(target, root)
+    if "const" in schema:
+        return schema["const"]
+    if "enum" in schema:
+        return schema["enum"][0]
+    for key in ("anyOf", "oneOf"):
+        if key in schema:
+            return instance_of(schema[key][0], root)
+    kinds = schema.get("type")
+    kinds = kinds if isinstance(kinds, list) else [kinds]
+    kind = next((k for k in kinds if k != "null"), kinds[0])
+    if kind == "object" or "properties" in schema:
+        properties = schema.get("properties", {})
+        return {name: instance_of(properties.get(name, True), root) for name in schema.get("required", ())}
+    if kind == "array" or "items" in schema or "prefixItems" in schema:
+        steps = [instance_of(step, root) for step in schema.get("prefixItems", ())]
+        more = max(schema.get("minItems", 0) - len(steps), 0)
+        return steps + [instance_of(schema.get("items", True), root) for _ in range(more)]
+    if kind == "string":
+        return NEUTRAL_TEXT
+    if kind in ("integer", "number"):
+        return schema.get("minimum", 0)
+    return False if kind == "boolean" else None
+
+
+def following_schema(body: Any) -> Step:
+    """A `respond` for a server that follows each request's schema and reads nothing else of it (no
+    prompt): its reply is `instance_of` the schema sent."""
+    return reply(json.dumps(instance_of(sent_schema(body))))
