@@ -262,11 +262,12 @@ def sent_schema(body: Any) -> Any:
     return form.get("schema") or body.get("guided_json")
 
 
-def instance_of(schema: Any, root: Any = None) -> Any:
-    """A value `schema` allows, made from the schema alone, the same every time: a `const`, the first
-    of an `enum` or an `anyOf`/`oneOf`, the first type of a list that is not null, every `prefixItems`
-    step, `minItems` of the `items` (none without it), the required properties, `NEUTRAL_TEXT` for
-    a free string, the `minimum` (else 0) for a number and false for a boolean."""
+def instance_of(schema: Any, pick: int = 0, root: Any = None) -> Any:
+    """A value `schema` allows, made from the schema alone, the same every time: a `const`, the
+    `pick`-th (0: first, -1: last) of an `enum` or an `anyOf`/`oneOf`, the first type of a list that
+    is not null, every `prefixItems` step, `minItems` of the `items` (none without it), the required
+    properties, `NEUTRAL_TEXT` for a free string, the `minimum` (else 0) for a number and false for
+    a boolean."""
     root = schema if root is None else root
     if schema is True or not isinstance(schema, dict):
         return None
@@ -274,24 +275,26 @@ def instance_of(schema: Any, root: Any = None) -> Any:
         target = root
         for part in schema["$ref"].removeprefix("#/").split("/"):
             target = target[part] if part else target
-        return instance_of(target, root)
+        return instance_of(target, pick, root)
     if "const" in schema:
         return schema["const"]
     if "enum" in schema:
-        return schema["enum"][0]
+        return schema["enum"][pick]
     for key in ("anyOf", "oneOf"):
         if key in schema:
-            return instance_of(schema[key][0], root)
+            chosen = schema[key][pick]
+            rest = {k: v for k, v in schema.items() if k != key}  # `type`, lengths beside the branches
+            return instance_of({**rest, **chosen} if isinstance(chosen, dict) else chosen, pick, root)
     kinds = schema.get("type")
     kinds = kinds if isinstance(kinds, list) else [kinds]
     kind = next((k for k in kinds if k != "null"), kinds[0])
     if kind == "object" or "properties" in schema:
         properties = schema.get("properties", {})
-        return {name: instance_of(properties.get(name, True), root) for name in schema.get("required", ())}
+        return {name: instance_of(properties.get(name, True), pick, root) for name in schema.get("required", ())}
     if kind == "array" or "items" in schema or "prefixItems" in schema:
-        steps = [instance_of(step, root) for step in schema.get("prefixItems", ())]
+        steps = [instance_of(step, pick, root) for step in schema.get("prefixItems", ())]
         more = max(schema.get("minItems", 0) - len(steps), 0)
-        return steps + [instance_of(schema.get("items", True), root) for _ in range(more)]
+        return steps + [instance_of(schema.get("items", True), pick, root) for _ in range(more)]
     if kind == "string":
         return NEUTRAL_TEXT
     if kind in ("integer", "number"):
@@ -299,7 +302,11 @@ def instance_of(schema: Any, root: Any = None) -> Any:
     return False if kind == "boolean" else None
 
 
-def following_schema(body: Any) -> Step:
+def following_schema(pick: int = 0) -> Callable[[Any], Step]:
     """A `respond` for a server that follows each request's schema and reads nothing else of it (no
-    prompt): its reply is `instance_of` the schema sent."""
-    return reply(json.dumps(instance_of(sent_schema(body))))
+    prompt): its reply is `instance_of` the schema sent, each choice the `pick`-th."""
+
+    def respond(body: Any) -> Step:
+        return reply(json.dumps(instance_of(sent_schema(body), pick)))
+
+    return respond

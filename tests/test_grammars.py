@@ -23,11 +23,11 @@ from test_format import PATTERNS
 from test_runtime_stub import SHOP as STUB_SHOP
 
 from thinknet_dsl.backends.grammars import ReplyGrammars
-from thinknet_dsl.backends.schema import ReplySchemas
+from thinknet_dsl.backends.schema import MAX_SEQUENCES, ReplySchemas
 from thinknet_dsl.cli import main
 from thinknet_dsl.llm.base import Reply, Request
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.patterns import Automaton, only_sequence
+from thinknet_dsl.model.patterns import Automaton, sequences
 from thinknet_dsl.runtime import expand, start_run
 from thinknet_dsl.syntax.load import load
 from thinknet_dsl.verify.problem import ProblemContext
@@ -155,7 +155,7 @@ def test_the_grammar_accepts_exactly_what_the_matcher_accepts(gbnf_parses, patte
     if gbnf_parses is not None:
         assert gbnf_parses(grammars.gbnf("T", {}))
     schema = Draft202012Validator(schemas.schema("T", {}))
-    fixed = only_sequence(automaton) is not None
+    spelt = sequences(automaton, MAX_SEQUENCES) is not None  # the schema spells out each sequence
     good = [walk(automaton, data) for _ in range(2)]
     for words in good:
         assert automaton.match(words) is not None
@@ -163,9 +163,9 @@ def test_the_grammar_accepts_exactly_what_the_matcher_accepts(gbnf_parses, patte
         text = reply_text(words, data)
         fits = automaton.match(words) is not None
         assert parse(text) == fits, (words, text)
-        if fits:  # the node's schema never refuses a fitting reply, and pins a fixed sequence exactly
+        if fits:  # the node's schema never refuses a fitting reply, and pins a few sequences exactly
             assert schema.is_valid(json.loads(text)), words
-        elif fixed:
+        elif spelt:
             assert not schema.is_valid(json.loads(text)), words
 
 

@@ -215,3 +215,18 @@ def test_strict_schema_turns_a_fixed_sequence_into_items_of_its_steps() -> None:
     assert "prefixItems" not in strict and "minItems" not in strict  # strict mode takes neither
     assert strict["items"] == {"anyOf": [strict_schema(step), strict_schema(other)]}
     assert strict["items"]["anyOf"][0]["properties"]["action"] == {"const": "A", "type": "string"}
+
+
+def test_strict_schema_makes_fixed_sequences_that_read_the_same_one_branch() -> None:
+    a, b = {"$ref": "#/$defs/A"}, {"$ref": "#/$defs/B"}
+
+    def fixed(*steps: dict) -> dict:
+        return {"type": "array", "prefixItems": list(steps), "items": False, "minItems": len(steps)}
+
+    schema = {"type": "array", "anyOf": [fixed(a), fixed(a, a), fixed(b, a), fixed(a, b), fixed(b)]}
+    assert strict_schema(schema)["anyOf"] == [
+        {"type": "array", "items": {"anyOf": [a]}},
+        {"type": "array", "items": {"anyOf": [b, a]}},
+        {"type": "array", "items": {"anyOf": [a, b]}},
+        {"type": "array", "items": {"anyOf": [b]}},
+    ]

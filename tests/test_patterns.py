@@ -18,6 +18,7 @@ from thinknet_dsl.model.patterns import (
     examples,
     is_empty_only,
     length_bounds,
+    sequences,
     uses_only,
 )
 from thinknet_dsl.syntax.parse import parse_text
@@ -442,3 +443,24 @@ def test_reading_agrees_with_the_language(pattern: ir.Pattern) -> None:
         assert is_empty_only([pattern]) == all(w == "" for w in fitting)
         for allowed in ({"A"}, {"A", "B"}):
             assert uses_only([pattern], allowed) == any(set(w) <= allowed for w in fitting)
+
+
+# ----------------------------------------------------------------------------- every sequence
+
+
+def spelt(sources: tuple[str, ...], limit: int) -> list[list[str]] | None:
+    automaton = compile_patterns(seqs(*sources))
+    found = sequences(automaton, limit)
+    return None if found is None else [[automaton.positions[step[0]].name for step in seq] for seq in found]
+
+
+def test_sequences_lists_every_fitting_sequence_shortest_first() -> None:
+    assert spelt(("A{1,2} B?", "B A"), 8) == [["A"], ["A", "A"], ["A", "B"], ["B", "A"], ["A", "A", "B"]]
+    assert spelt(("A?",), 8) == [[], ["A"]]
+    assert spelt(("A B", "A B"), 1) == [["A", "B"]]  # one sequence, spelt twice
+
+
+def test_sequences_gives_up_past_its_limit_and_on_unboundedly_many() -> None:
+    assert spelt(("A{1,2} B?", "B A"), 4) is None
+    assert spelt(("A+",), 100) is None and spelt(("B A*",), 100) is None
+    assert spelt(("A{0}",), 8) == [[]]

@@ -220,9 +220,40 @@ def test_node_schema_offers_each_pattern_word_that_can_stand_at_a_step(stub_shop
     check = Draft202012Validator(schemas.schema("Either", {"a": "shade", "b": "base"}))
     for part, ok in (("shade", True), ("base", True), ("arm", False)):
         assert check.is_valid(reply({"action": "Pick", "parameters": {"p": part}})) is ok, part
-    build = schemas.schema("Build", {"guide": "g"})["properties"]["subtask_sequence"]
-    assert (build["minItems"], build["maxItems"]) == (1, 6) and "prefixItems" not in build
-    assert [s["properties"]["action"]["const"] for s in build["items"]["anyOf"]] == ["Mount", "Check", "Build"]
+    build = schemas.schema("Build", {"guide": "g"})
+    sequence = build["properties"]["subtask_sequence"]
+    assert (sequence["minItems"], sequence["maxItems"]) == (1, 6) and "prefixItems" not in sequence
+    assert len(sequence["anyOf"]) == 4 + 6 + 2 and list(build["$defs"]) == ["Mount", "Check", "Build"]
+
+
+def test_node_schema_spells_out_the_few_sequences_its_patterns_allow(stub_shop):
+    """`Mount{1,4} | Check{1,6} | Build{1,2}`: each word alone, as often as its pattern says, never mixed."""
+    check = Draft202012Validator(ReplySchemas(stub_shop, "bench").schema("Build", {"guide": "g"}))
+    mount = {"action": "Mount", "parameters": {"p": "shade", "onto": "base"}}
+    look = {"action": "Check", "parameters": {"p": "arm"}}
+    build = {"action": "Build", "parameters": {"guide": "the shade"}}
+    assert all(check.is_valid(reply(*[mount] * n)) for n in range(1, 5))
+    assert check.is_valid(reply(*[look] * 6)) and check.is_valid(reply(build, build))
+    assert not check.is_valid(reply(*[mount] * 5)) and not check.is_valid(reply(*[build] * 3))
+    assert not check.is_valid(reply(mount, look)) and not check.is_valid(reply(build, mount))
+    assert not check.is_valid(reply()) and not check.is_valid(reply(with_params(mount, p="lamp")))
+
+
+def test_one_word_with_other_bound_values_is_another_step(tmp_path):
+    path = tmp_path / "shop.tnet"
+    path.write_text(STUB_SHOP.replace("sequence Pick(b)\n", "sequence Pick(b) Pick(b)\n"), encoding="utf-8")
+    either = ReplySchemas(load(path).kb, "bench").schema("Either", {"a": "shade", "b": "base"})
+    bound = {name: params_of(step)["properties"]["p"]["const"] for name, step in either["$defs"].items()}
+    assert bound == {"Pick": "shade", "Pick_2": "base"}
+    check = Draft202012Validator(either)
+    assert check.is_valid(reply(*[{"action": "Pick", "parameters": {"p": "base"}}] * 2))
+    assert not check.is_valid(reply(*[{"action": "Pick", "parameters": {"p": "shade"}}] * 2))
+
+
+def test_node_schema_of_unboundedly_many_sequences_offers_the_words_at_every_step(shop):
+    sequence = ReplySchemas(shop).schema("Forever", {})["properties"]["subtask_sequence"]  # Pick+ Wait?
+    assert "maxItems" not in sequence and "anyOf" not in sequence
+    assert [s["properties"]["action"]["const"] for s in sequence["items"]["anyOf"]] == ["Pick", "Wait"]
 
 
 def test_node_schema_holds_literals(tmp_path):
@@ -255,6 +286,18 @@ def offline_runs() -> dict[str, tuple[ProblemContext, Run]]:
     return runs
 
 
+def step_variants(schema: dict, steps: list[dict], index: int) -> list[dict]:
+    """The step schemas of `schema` that can stand at `index` of a reply of these `steps` and do its action."""
+    sequence = schema["properties"]["subtask_sequence"]
+    branches = [
+        b["prefixItems"] for b in sequence.get("anyOf", [sequence]) if len(b.get("prefixItems", ())) == len(steps)
+    ]
+    items = [branch[index] for branch in branches] if branches else [sequence["items"]]
+    options = [option for item in items for option in item.get("anyOf", [item])]
+    options = [schema["$defs"][o["$ref"].removeprefix("#/$defs/")] if "$ref" in o else o for o in options]
+    return [o for o in options if o["properties"]["action"]["const"] == steps[index]["action"]]
+
+
 @pytest.mark.parametrize("problem", ["desk_lamp", "solar_car"])
 def test_every_offline_reply_fits_its_node_schema_and_a_wrong_bound_value_does_not(offline_runs, problem):
     context, run = offline_runs[problem]
@@ -266,10 +309,8 @@ def test_every_offline_reply_fits_its_node_schema_and_a_wrong_bound_value_does_n
         check = Draft202012Validator(context.schemas.schema(node.task, node.parameters))
         answer = json.loads(exchange.reply.text)
         assert list(check.iter_errors(answer)) == [], exchange.node
-        sequence = check.schema["properties"]["subtask_sequence"]
         for index, step in enumerate(answer["subtask_sequence"]):
-            item = sequence["prefixItems"][index] if "prefixItems" in sequence else sequence["items"]
-            variants = [v for v in item.get("anyOf", [item]) if v["properties"]["action"]["const"] == step["action"]]
+            variants = step_variants(check.schema, answer["subtask_sequence"], index)
             for name, value in step["parameters"].items():
                 if not all("const" in params_of(v)["properties"][name] for v in variants):
                     continue

@@ -33,42 +33,65 @@ def no_env(monkeypatch: pytest.MonkeyPatch) -> None:
         monkeypatch.delenv(name, raising=False)
 
 
-def expanded(nodes: list[dict]) -> list[dict]:
-    """The nodes of a run file's tree that were expanded by a call (not leaves), depth first."""
-    found = []
-    for node in nodes:
-        if node["status"] != "leaf":
-            found.append(node)
-        found.extend(expanded(node["children"]))
-    return found
+def walk(nodes: list[dict]) -> list[dict]:
+    """The nodes of a run file's tree, depth first."""
+    return [found for node in nodes for found in (node, *walk(node["children"]))]
+
+
+def plan(folder: Path, problem: str, pick: int, *options: str) -> tuple[dict, str]:
+    """The run file and stderr of `tnetc plan` on `problem` against a server following the schema
+    (each choice the `pick`-th); every reply it gave is checked to be valid for the schema it was sent."""
+    run_file = folder / "run.json"
+    command = [sys.executable, "-m", "thinknet_dsl.cli", "plan", "--no-cache", str(ASSEMBLY), "--problem", problem,
+               "--llm", "openai:m", "--no-llm-cache", "--structured", DIALECT, "-o", str(run_file)]  # fmt: skip
+    command += options
+    with OpenAIStub(respond=following_schema(pick)) as stub:
+        env = {**os.environ, "TNETC_LLM_BASE_URL": stub.base_url, "PYTHONPATH": os.pathsep.join(sys.path)}
+        started = time.monotonic()
+        done = subprocess.run(command, capture_output=True, text=True, cwd=folder, env=env, timeout=120, check=False)
+        seconds = time.monotonic() - started
+    saved = json.loads(run_file.read_text(encoding="utf-8"))
+    exchanges = saved["exchanges"]
+    print(f"{problem}, pick {pick}: {len(walk(saved['tree']))} nodes, {len(exchanges)} calls, {seconds:.2f} s")
+    assert len(stub.requests) == len(exchanges)
+    schemas = {json.dumps(r.body["messages"]): sent_schema(r.body) for r in stub.requests}  # sent in any order
+    for exchange in exchanges:  # the server was honest: each reply is valid for the schema it was sent
+        schema = schemas[json.dumps(exchange["messages"])]
+        assert list(Draft202012Validator(schema).iter_errors(json.loads(exchange["reply"]["text"]))) == []
+    return saved, done.stderr
+
+
+def assert_first_calls_only(saved: dict) -> None:
+    """Every call was accepted on its first attempt, with no finding, no repair and no failed call;
+    one call per expanded node."""
+    exchanges, nodes = saved["exchanges"], walk(saved["tree"])
+    assert saved["failures"] == [] and saved["repairs"] == []
+    assert [(e["attempt"], e["accepted"], e["findings"]) for e in exchanges] == [(1, True, [])] * len(exchanges)
+    assert len(exchanges) == len([n for n in nodes if n["status"] == "expanded"]) >= 3
+    assert all(n["findings"] == [] for n in nodes if n["status"] != "failed")
 
 
 @pytest.mark.extra("planners")
 @pytest.mark.parametrize("problem", ["solar_car", "desk_lamp"])
 def test_a_server_following_only_the_schema_gets_every_node_accepted_first_time(tmp_path: Path, problem: str) -> None:
-    run_file = tmp_path / "run.json"
-    command = [sys.executable, "-m", "thinknet_dsl.cli", "plan", "--no-cache", str(ASSEMBLY), "--problem", problem,
-               "--llm", "openai:m", "--no-llm-cache", "--structured", DIALECT, "-o", str(run_file)]  # fmt: skip
-    with OpenAIStub(respond=following_schema) as stub:
-        env = {**os.environ, "TNETC_LLM_BASE_URL": stub.base_url, "PYTHONPATH": os.pathsep.join(sys.path)}
-        started = time.monotonic()
-        done = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path, env=env, timeout=120, check=False)
-        seconds = time.monotonic() - started
-    saved = json.loads(run_file.read_text(encoding="utf-8"))
-    exchanges, nodes = saved["exchanges"], expanded(saved["tree"])
-    print(f"{problem}: {len(nodes)} nodes, {len(exchanges)} calls, {seconds:.2f} s")
-    for request, exchange in zip(stub.requests, exchanges, strict=True):  # the server was honest
-        schema = sent_schema(request.body)
-        assert list(Draft202012Validator(schema).iter_errors(json.loads(exchange["reply"]["text"]))) == []
-    assert saved["failures"] == [] and saved["stopped"] == [] and saved["repairs"] == []
-    assert [(e["attempt"], e["accepted"], e["findings"]) for e in exchanges] == [(1, True, [])] * len(exchanges)
-    assert len(exchanges) == len(nodes) >= 3  # the top task, PlanAssembly and an AssembleParts at least
-    assert all(n["findings"] == [] for n in nodes)
+    saved, stderr = plan(tmp_path, problem, 0)
+    assert_first_calls_only(saved)
+    assert saved["stopped"] == [] and all(n["status"] in ("expanded", "leaf") for n in walk(saved["tree"]))
     # The tree fits the knowledge base; only the goals are missed: a server that reads no prompt
     # cannot know which part goes onto which (the schema allows every part of the problem).
-    assert "the tree fits the knowledge base" in done.stderr
-    assert set(re.findall(r"\bTN\d{3}\b", done.stderr)) == {"TN705"}
-    assert NEUTRAL_TEXT in {n["parameters"].get("guide") for n in nodes}  # the recursive node's text
+    assert "the tree fits the knowledge base" in stderr
+    assert set(re.findall(r"\bTN\d{3}\b", stderr)) == {"TN705"}
+    assert NEUTRAL_TEXT in {n["parameters"].get("guide") for n in walk(saved["tree"])}  # PlanAssembly's text
+
+
+@pytest.mark.extra("planners")
+def test_a_server_taking_the_last_choice_recurses_until_the_depth_bound_every_node_accepted(tmp_path: Path) -> None:
+    """PlanAssembly's last sequence is its longest, two PlanAssembly first: the same neutral guide
+    goes down the tree until `--max-depth` stops it; each node still fits on its first call."""
+    saved, stderr = plan(tmp_path, "solar_car", -1, "--max-depth", "4")
+    assert_first_calls_only(saved)
+    assert saved["stopped"] == ["the tree reached its depth bound of 4 (runaway recursion? raise it)"]
+    assert "TN709" not in stderr and "the plan is incomplete" in stderr.lower()
 
 
 def test_an_instance_is_made_from_the_schema_alone() -> None:
@@ -79,9 +102,11 @@ def test_an_instance_is_made_from_the_schema_alone() -> None:
             "fixed": {"type": "array", "prefixItems": [step, {"enum": ["x", "y"]}], "items": False},
             "some": {"type": "array", "items": {"anyOf": [{"type": ["string", "null"]}, step]}, "minItems": 2},
             "flag": {"type": "boolean"},
+            "either": {"type": "array", "minItems": 1, "anyOf": [{"items": {"type": "integer"}}, {"items": step}]},
         },
-        "required": ["fixed", "some", "flag"],
+        "required": ["fixed", "some", "flag", "either"],
     }
-    made = instance_of(schema)
-    assert made == {"fixed": [{"a": "A"}, "x"], "some": [NEUTRAL_TEXT, NEUTRAL_TEXT], "flag": False}
-    assert list(Draft202012Validator(schema).iter_errors(made)) == []
+    first, last = instance_of(schema), instance_of(schema, -1)
+    assert first == {"fixed": [{"a": "A"}, "x"], "some": [NEUTRAL_TEXT] * 2, "flag": False, "either": [0]}
+    assert last == {"fixed": [{"a": "A"}, "y"], "some": [{"a": "A"}] * 2, "flag": False, "either": [{"a": "A"}]}
+    assert Draft202012Validator(schema).is_valid(first) and Draft202012Validator(schema).is_valid(last)

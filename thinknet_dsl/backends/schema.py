@@ -8,11 +8,13 @@ problem, object-typed parameters accept only the names and aliases of its object
 A node's schema (`schema(task, values)`, the node's parameter values known) is narrower: each
 step is one of the pattern words that can stand there, the parameters a word binds to the
 parent's values or to literals `const`; a task whose patterns spell one sequence only gets one
-schema per step (`prefixItems`, no further items).
+schema per step (`prefixItems`, no further items), one whose patterns spell a few sequences
+(`MAX_SEQUENCES`) gets `anyOf` them, each so (their steps in `$defs`).
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -27,6 +29,10 @@ from thinknet_dsl.model.lookup import find_problem, find_task
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 
 _JSON_TYPES = {"text": "string", "int": "integer", "float": "number", "bool": "boolean"}
+
+#: The most word sequences a node's schema spells out one by one (`anyOf` fixed sequences); a node
+#: whose patterns allow more, or unboundedly many, gets `items`: the words that can stand anywhere.
+MAX_SEQUENCES = 32
 
 
 def subtask_description(kb: ir.KnowledgeBase, subtask: ir.Subtask) -> str:
@@ -130,11 +136,13 @@ class ReplySchemas:
         sequence: dict = {"type": "array", "minItems": low}
         if high is not None:
             sequence["maxItems"] = high
+        defs: dict[str, dict] = {}
         if values is None:
             steps = [self.step_schema(s) for s in decl.subtasks]
             sequence["items"] = {"anyOf": steps} if steps else False
         else:
-            sequence.update(self.node_items(task, values))
+            items, defs = self.node_items(task, values)
+            sequence.update(items)
         where = f":problem:{self.problem.name}" if self.problem else ""
         schema = {
             "$schema": DRAFT,
@@ -149,6 +157,7 @@ class ReplySchemas:
             "properties": {"subtask_sequence": sequence},
             "required": ["subtask_sequence"],
             "additionalProperties": False,
+            **({"$defs": defs} if defs else {}),
         }
 
     def steps(self, task: str, positions: Iterable[int], values: Mapping[str, Any]) -> list[dict]:
@@ -164,15 +173,41 @@ class ReplySchemas:
             found.setdefault(json.dumps(step, sort_keys=True), step)
         return list(found.values())
 
-    def node_items(self, task: str, values: Mapping[str, Any]) -> dict:
-        """`items` (or `prefixItems`) of a node's sequence: the pattern words that can stand at each step."""
+    def node_items(self, task: str, values: Mapping[str, Any]) -> tuple[dict, dict[str, dict]]:
+        """`items`, `prefixItems` or `anyOf` fixed sequences of a node's sequence (the pattern words
+        that can stand at each step), and the `$defs` that the steps of several sequences refer to."""
         automaton = self.automaton(task)
-        one = patterns.only_sequence(automaton)
-        if one is not None:
-            return {"prefixItems": [_any(self.steps(task, step, values)) for step in one], "items": False}
-        reached = sorted({q for row in automaton.transitions for targets in row.values() for q in targets})
-        steps = self.steps(task, reached, values)
-        return {"items": _any(steps) if steps else False}
+        found = patterns.sequences(automaton, MAX_SEQUENCES)
+        if found is None:
+            reached = sorted({q for row in automaton.transitions for targets in row.values() for q in targets})
+            steps = self.steps(task, reached, values)
+            return {"items": _any(steps) if steps else False}, {}
+        if len(found) == 1:
+            return {"prefixItems": [_any(self.steps(task, step, values)) for step in found[0]], "items": False}, {}
+        defs: dict[str, dict] = {}
+        names: dict[str, str] = {}
+
+        def ref(step: dict) -> dict:
+            key = json.dumps(step, sort_keys=True)
+            if key not in names:
+                action = step["properties"]["action"]["const"]
+                others = (f"{action}_{i}" for i in itertools.count(2))
+                name = next(n for n in itertools.chain([action], others) if n not in defs)
+                names[key], defs[name] = name, step  # `_2`...: the same word with other bound values
+            return {"$ref": f"#/$defs/{names[key]}"}
+
+        def fixed(sequence: list[list[int]]) -> dict:
+            steps = [_any([ref(s) for s in self.steps(task, step, values)]) for step in sequence]
+            length = len(steps)  # `prefixItems` alone allows fewer
+            return {
+                "type": "array",
+                **({"prefixItems": steps} if steps else {}),
+                "items": False,
+                "minItems": length,
+                "maxItems": length,
+            }
+
+        return {"anyOf": [fixed(sequence) for sequence in found]}, defs
 
     def emit_schema(self, out: Path, task: str) -> Path:
         path = out / f"{task}.schema.json"

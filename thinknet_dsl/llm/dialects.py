@@ -94,28 +94,33 @@ def _nullable(schema: Any) -> Any:
     return out
 
 
+def _distinct(schemas: list[Any]) -> list[Any]:
+    """`schemas` without repeats (fixed sequences that strict mode turns into the same `items`)."""
+    return [schema for i, schema in enumerate(schemas) if schema not in schemas[:i]]
+
+
 def strict_schema(schema: Any) -> Any:
     """A copy of `schema` that OpenAI's strict mode accepts.
 
     Every object lists all its properties as `required` (optional ones become nullable) and sets
     `additionalProperties: false`; `oneOf` becomes `anyOf`; `const`/`enum` get an explicit type;
     a fixed sequence (`prefixItems`, which strict mode does not take) becomes `items` that are any
-    of its steps; keywords strict mode rejects are dropped (lengths among them). What strict mode
-    cannot say, the reply's validation still checks.
+    of its steps, and `anyOf` branches that then read the same become one; keywords strict mode
+    rejects are dropped (lengths among them). What strict mode cannot say, the reply's validation
+    still checks.
     """
     if not isinstance(schema, dict):
         return schema
     out: dict[str, Any] = {}
     if "prefixItems" in schema:
-        steps = [strict_schema(sub) for sub in schema["prefixItems"]]
-        out["items"] = {"anyOf": [step for i, step in enumerate(steps) if step not in steps[:i]]}
+        out["items"] = {"anyOf": _distinct([strict_schema(sub) for sub in schema["prefixItems"]])}
     for key, value in schema.items():
         if key in _STRICT_DROPPED or key == "prefixItems" or (key == "items" and "prefixItems" in schema):
             continue
         if key in ("properties", "$defs", "definitions"):
             out[key] = {name: strict_schema(sub) for name, sub in value.items()}
         elif key in ("anyOf", "oneOf"):
-            out["anyOf"] = [strict_schema(sub) for sub in value]
+            out["anyOf"] = _distinct([strict_schema(sub) for sub in value])
         elif key == "items":
             out[key] = [strict_schema(sub) for sub in value] if isinstance(value, list) else strict_schema(value)
         else:

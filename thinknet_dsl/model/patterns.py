@@ -361,20 +361,33 @@ def compile_patterns(patterns: Sequence[ir.Pattern]) -> Automaton:
     return Automaton(builder, final | ({len(builder.positions)} if nullable else set()), nullable, patterns)
 
 
+def sequences(automaton: Automaton, limit: int) -> list[list[list[int]]] | None:
+    """Every word sequence the automaton accepts, shortest first, if there are at most `limit`
+    (and finitely many); each as, for each of its steps, the positions that can stand there
+    (several when patterns spell the same word differently). None past `limit`."""
+    found: list[list[list[int]]] = []
+    stack: list[list[list[int]]] = [[[automaton.start]]]
+    while stack:
+        path = stack.pop()
+        if len(path) > len(automaton.positions) + 1:  # a position came twice: a loop, unboundedly many
+            return None
+        current = path[-1]
+        if any(p in automaton.accepting for p in current):
+            found.append(path[1:])
+            if len(found) > limit:
+                return None
+        table = [automaton.transitions[p] for p in current]
+        names = dict.fromkeys(name for row in table for name in row)
+        for name in reversed(names):  # popped in position order
+            stack.append([*path, sorted({q for row in table for q in row.get(name, ())})])
+    return sorted(found, key=len)
+
+
 def only_sequence(automaton: Automaton) -> list[list[int]] | None:
     """If the automaton accepts exactly one word sequence: for each of its steps, the positions that
     can stand there (several when patterns spell the same word differently); else None."""
-    current, steps = [automaton.start], []
-    while True:
-        table = [automaton.transitions[p] for p in current]
-        names = {name for row in table for name in row}
-        ends = any(p in automaton.accepting for p in current)
-        if not names:
-            return steps if ends else None
-        if ends or len(names) > 1:
-            return None
-        current = sorted({q for row in table for targets in row.values() for q in targets})
-        steps.append(current)
+    found = sequences(automaton, 1)
+    return found[0] if found else None
 
 
 # ----------------------------------------------------------------------------- reading patterns
