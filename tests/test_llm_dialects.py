@@ -22,16 +22,8 @@ SENT = {
     "json_schema": {
         "response_format": {
             "type": "json_schema",
-            "json_schema": {
-                "name": "reply",
-                "schema": {
-                    "type": "object",
-                    "properties": {"ok": {"type": "boolean"}},
-                    "required": ["ok"],
-                    "additionalProperties": False,
-                },
-                "strict": True,
-            },
+            # a server not OpenAI's own enforces the whole schema: it goes out as it is
+            "json_schema": {"name": "reply", "schema": SCHEMA, "strict": False},
         }
     },
     "json_object+schema": {"response_format": {"type": "json_object", "schema": SCHEMA}},

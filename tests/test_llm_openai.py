@@ -150,7 +150,7 @@ def walk(node):
 def test_the_reply_schema_goes_out_strict(shop_schema):
     request = Request(messages=[{"role": "user", "content": "Expand."}], schema=shop_schema, schema_name="Assemble")
     with OpenAIStub() as stub:
-        ask(chat(stub.base_url), request)
+        ask(chat(stub.base_url, strict=True), request)
     response_format = stub.requests[0].body["response_format"]
     assert response_format["type"] == "json_schema"
     spec = response_format["json_schema"]
@@ -215,6 +215,22 @@ def test_json_mode_and_no_response_format(options, request_schema, expected):
     with OpenAIStub() as stub:
         ask(chat(stub.base_url, **options), request)
     assert stub.requests[0].body.get("response_format") == expected
+
+
+@pytest.mark.parametrize(
+    ("base_url", "strict"),
+    [
+        ("https://api.openai.com/v1", True),
+        ("https://eu.api.openai.com/v1", True),
+        ("https://my-deployment.openai.azure.com/openai/v1", True),
+        ("http://127.0.0.1:8000/v1", False),
+        ("https://api.openai.com.example.org/v1", False),
+        ("http://localhost:11434/v1", False),
+    ],
+)
+def test_json_schema_is_strict_by_default_only_on_openais_own_hosts(base_url, strict):
+    assert OpenAIChat("m", base_url=base_url, api_key="sk-test").strict is strict
+    assert OpenAIChat("m", base_url=base_url, api_key="sk-test", strict=not strict).strict is not strict
 
 
 def test_non_strict_json_schema_sends_the_schema_as_it_is():

@@ -177,7 +177,7 @@ def test_plan_in_process_with_gemma(tmp_path: Path, record_property) -> None:
 def test_eval_in_process_with_gemma(tmp_path: Path, record_property) -> None:
     out = tmp_path / "eval.json"
     evaluate = ["eval", KB, "--llm", "local:gemma-3-270m", "--samples", "2", "--max-calls", EVAL_CALLS]
-    done = _tnetc(tmp_path, *evaluate, "--no-llm-cache", "--json", str(out))
+    done = _tnetc(tmp_path, *evaluate, "--json", str(out))
     (evaluation,) = json.loads(out.read_text(encoding="utf-8"))["evaluations"]
     record_property("overall", json.dumps(evaluation["overall"]))
     print(done.stdout)

@@ -2,9 +2,10 @@
 of it (no prompt): the node schemas alone constrain each reply enough that every node of the
 assembly problems is accepted on its first call, with no binding error and no repair.
 
-The server is sent the full schema in `json_object+schema` (llama-cpp-python's dialect). Strict
+The server is sent the full schema: with the defaults (`json_schema`, not strict on a server that
+is not OpenAI's), and in `json_object+schema` (llama-cpp-python's dialect). OpenAI's strict
 `json_schema` cannot carry it whole: strict mode takes no `prefixItems`, so a fixed sequence's
-order is not in the strict schema (docs/llm.md), and only the prompt or a grammar pins it.
+order is not in the strict schema (docs/llm.md), and only the prompt or a grammar pins it there.
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ from openai_stub import NEUTRAL_TEXT, OpenAIStub, following_schema, instance_of,
 
 ROOT = Path(__file__).parent.parent
 ASSEMBLY = ROOT / "examples" / "assembly.tnet"
-#: The dialect that sends each node's whole schema.
-DIALECT = "json_object+schema"
+#: The dialects that send each node's whole schema: the default's and llama-cpp-python's.
+DIALECTS = ("auto", "json_object+schema")
 
 
 @pytest.fixture(autouse=True)
@@ -38,12 +39,12 @@ def walk(nodes: list[dict]) -> list[dict]:
     return [found for node in nodes for found in (node, *walk(node["children"]))]
 
 
-def plan(folder: Path, problem: str, pick: int, *options: str) -> tuple[dict, str]:
+def plan(folder: Path, problem: str, pick: int, *options: str, dialect: str = "auto") -> tuple[dict, str]:
     """The run file and stderr of `tnetc plan` on `problem` against a server following the schema
     (each choice the `pick`-th); every reply it gave is checked to be valid for the schema it was sent."""
     run_file = folder / "run.json"
     command = [sys.executable, "-m", "thinknet_dsl.cli", "plan", "--no-cache", str(ASSEMBLY), "--problem", problem,
-               "--llm", "openai:m", "--no-llm-cache", "--structured", DIALECT, "-o", str(run_file)]  # fmt: skip
+               "--llm", "openai:m", "--no-llm-cache", "--structured", dialect, "-o", str(run_file)]  # fmt: skip
     command += options
     with OpenAIStub(respond=following_schema(pick)) as stub:
         env = {**os.environ, "TNETC_LLM_BASE_URL": stub.base_url, "PYTHONPATH": os.pathsep.join(sys.path)}
@@ -72,9 +73,12 @@ def assert_first_calls_only(saved: dict) -> None:
 
 
 @pytest.mark.extra("planners")
+@pytest.mark.parametrize("dialect", DIALECTS)
 @pytest.mark.parametrize("problem", ["solar_car", "desk_lamp"])
-def test_a_server_following_only_the_schema_gets_every_node_accepted_first_time(tmp_path: Path, problem: str) -> None:
-    saved, stderr = plan(tmp_path, problem, 0)
+def test_a_server_following_only_the_schema_gets_every_node_accepted_first_time(
+    tmp_path: Path, problem: str, dialect: str
+) -> None:
+    saved, stderr = plan(tmp_path, problem, 0, dialect=dialect)
     assert_first_calls_only(saved)
     assert saved["stopped"] == [] and all(n["status"] in ("expanded", "leaf") for n in walk(saved["tree"]))
     # The tree fits the knowledge base; only the goals are missed: a server that reads no prompt

@@ -3,8 +3,9 @@
 One protocol serves OpenAI, Ollama, vLLM, llama.cpp's server, llama-cpp-python and LM Studio:
 `POST {base_url}/chat/completions`. The reply's schema or grammar goes out in a structured-output
 dialect (`llm.dialects`): one named (`structured`), or, with `auto`, the first the server takes,
-starting from the one remembered for its base URL (else strict `json_schema`); a refused dialect is
-not retried but replaced by the next, once per run, and the one that works is remembered. Transient
+starting from the one remembered for its base URL (else `json_schema`, strict on OpenAI's hosts);
+a refused dialect is not retried but replaced by the next, once per run, and the one that works is
+remembered. Transient
 failures (429, 500, 502, 503, 504, timeouts, connection errors) are retried with exponential
 backoff and jitter, honouring `Retry-After` on 429 and 503; a semaphore caps requests in flight.
 
@@ -56,6 +57,8 @@ from thinknet_dsl.llm.dialects import AUTO, DIALECTS
 log = logging.getLogger("thinknet_dsl.llm")
 
 DEFAULT_BASE_URL = "https://api.openai.com/v1"
+#: The hosts whose `json_schema` must be in OpenAI's strict subset to be enforced at all.
+STRICT_HOSTS = re.compile(r"(.+\.)?(api\.openai\.com|openai\.azure\.com)")
 BASE_URL_ENV = "TNETC_LLM_BASE_URL"
 KEY_ENVS = ("TNETC_LLM_API_KEY", "OPENAI_API_KEY")
 #: The older spelling of a dialect (`response_format=`) and the dialect it names.
@@ -220,7 +223,9 @@ class OpenAIChat:
     `structured` is the structured-output dialect (`llm.dialects.DIALECTS`), or `auto` (the first the
     server takes, remembered per base URL unless `remember` is false); `json_mode=True` is `json`,
     `response_format` the older spelling (`json_schema`, `json_object`, `none`); `strict` makes
-    `json_schema` strict. `timeout` bounds each attempt, connect to last byte, `connect_timeout` its connection;
+    `json_schema` strict, in OpenAI's subset of JSON Schema (by default only for OpenAI's own hosts,
+    which enforce no other; other servers enforce the whole schema, fixed sequences included).
+    `timeout` bounds each attempt, connect to last byte, `connect_timeout` its connection;
     `retries` extra attempts wait `backoff` × 2ⁿ plus jitter, or what `Retry-After` says, at most
     `max_wait` s (so a call takes at most `(retries + 1) * timeout + retries * max_wait` s).
     """
@@ -234,7 +239,7 @@ class OpenAIChat:
         structured: str = AUTO,
         response_format: str | None = None,
         json_mode: bool = False,
-        strict: bool = True,
+        strict: bool | None = None,
         remember: bool = True,
         timeout: float = 60.0,
         connect_timeout: float = 10.0,
@@ -260,6 +265,8 @@ class OpenAIChat:
         self.name = f"openai:{self.model}" + ("" if structured == AUTO else f" ({structured})")
         self.base_url = _display_url(parts)
         self.endpoint = f"{self.base_url}/chat/completions"
+        if strict is None:
+            strict = STRICT_HOSTS.fullmatch(parts.hostname or "") is not None
         self.structured, self.strict, self.remember = structured, strict, remember
         self.timeout, self.connect_timeout = timeout, connect_timeout
         self.retries, self.backoff, self.max_wait = retries, backoff, max_wait
