@@ -124,12 +124,16 @@ def write(path: Path, content: str | bytes | object) -> Path:
     return path
 
 
-# ----------------------------------------------------------------------------- plan files (`tnetc verify`)
+# ------------------------------------------------------------ plan files (`tnetc verify`, `tnetc simulate`)
 
 
-def test_verify_refuses_a_special_plan_file_at_once(tmp_path: Path, fifo: Path) -> None:
-    clean(tnetc(tmp_path, "verify", *LAMP, fifo), 2, f"cannot read plan file `{fifo}`: it is a FIFO")
-    clean(tnetc(tmp_path, "verify", *LAMP, "/dev/zero"), 2, "cannot read plan file `/dev/zero`: it is a character")
+PLAN_READERS = pytest.mark.parametrize("command", ["verify", "simulate"])
+
+
+@PLAN_READERS
+def test_a_special_plan_file_is_refused_at_once(tmp_path: Path, fifo: Path, command: str) -> None:
+    clean(tnetc(tmp_path, command, *LAMP, fifo), 2, f"cannot read plan file `{fifo}`: it is a FIFO")
+    clean(tnetc(tmp_path, command, *LAMP, "/dev/zero"), 2, "cannot read plan file `/dev/zero`: it is a character")
 
 
 @pytest.mark.parametrize(
@@ -148,9 +152,12 @@ def test_verify_refuses_a_special_plan_file_at_once(tmp_path: Path, fifo: Path) 
     ],
     ids=["nested-20000", "integer-5000-digits", "parameter-900-deep", "not-utf8"],
 )
-def test_verify_reports_a_hostile_plan_file_at_its_place(run, tmp_path: Path, content: str | bytes, says: str) -> None:
+@PLAN_READERS
+def test_a_hostile_plan_file_is_reported_at_its_place(
+    run, tmp_path: Path, content: str | bytes, says: str, command: str
+) -> None:
     write(tmp_path / "plan.json", content)
-    clean(run("verify", *LAMP, "plan.json"), 2, says)
+    clean(run(command, *LAMP, "plan.json"), 2, says)
 
 
 def test_a_plan_file_with_lone_surrogates_is_verified_and_printed(run, tmp_path: Path) -> None:
