@@ -26,6 +26,8 @@ from thinknet_dsl.base.lines import lines_with_ends, split_lines
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.diagnostics.render import text as render_text
 from thinknet_dsl.lint.reference import explain
+from thinknet_dsl.lsp.incremental import IncrementalParser
+from thinknet_dsl.lsp.workspace import check_buffer
 from thinknet_dsl.model import ir
 from thinknet_dsl.syntax.comments import comments
 from thinknet_dsl.syntax.format import FormatError, format_source
@@ -107,6 +109,19 @@ def test_doc_comment_lines_without_a_declaration_end_quickly(tmp_path: Path, lin
     assert f"docs.tnet:{lines}:4: TN101 [error] unexpected end of file" in run.out
     assert run.seconds < (10 if lines == 16_000 else 30), run.seconds
     assert run.peak_mb < 300
+
+
+def test_the_language_server_checks_100000_doc_comment_lines_quickly(tmp_path: Path) -> None:
+    """The language server stalled 18 s on each check of 16,000 `///` lines; it checks 100,000,
+    and again after a change, in seconds."""
+    text = "///\n" * 100_000
+    path = write(tmp_path / "docs.tnet", text)
+    parser = IncrementalParser()
+    for edit, line in (("", 100_000), ("x", 100_001)):  # the first check, then one after typing
+        started = time.perf_counter()
+        checked = check_buffer(path, {path: text + edit}, parser)
+        assert time.perf_counter() - started < 10
+        assert [(d.code, d.span.line) for d in checked.diagnostics if d.is_error] == [("TN101", line)]
 
 
 def _best_of_two(text: str) -> float:
@@ -244,7 +259,9 @@ FLOAT = BASE + "robot arm { limit payload »" + "1" * 4_400 + ".5 }\n"
 
 @pytest.mark.parametrize("source", [DIGITS, FLOAT], ids=["integer", "float"])
 @pytest.mark.parametrize(
-    "command", [["check"], ["fmt", "--check"], ["compile", "-t", "json", "-o", "out"]], ids=["check", "fmt", "json"]
+    "command",
+    [["check"], ["lint"], ["fmt", "--check"], ["compile", "-t", "json", "-o", "out"]],
+    ids=["check", "lint", "fmt", "json"],
 )
 def test_a_number_over_python_digit_limit_is_a_located_error(tmp_path: Path, source: str, command: list[str]) -> None:
     text, at = marked(source)

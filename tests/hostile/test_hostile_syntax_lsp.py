@@ -23,9 +23,12 @@ from thinknet_dsl.syntax.format import format_source  # noqa: E402
 
 pytestmark = pytest.mark.asyncio(loop_scope="module")
 
-DEEP = (
-    "domain d\ntype part\nproblem kit {\n  objects { screw: part { sizes = " + "[" * 5_000 + "]" * 5_000 + " } }\n}\n"
-)
+#: Nested lists x5,000 and `((A)*)*` x2,000: they passed check, then crashed formatting.
+LISTS, PATTERN = "[" * 5_000 + "]" * 5_000, "(" * 2_000 + "A" + ")*" * 2_000
+DEEP = {
+    "lists": "domain d\ntype part\nproblem kit {\n  objects { screw: part { sizes = " + LISTS + " } }\n}\n",
+    "pattern": "action A {}\ntask T {\n  subtasks A\n  sequence " + PATTERN + "\n}\n",
+}
 
 
 @pytest_lsp.fixture(
@@ -76,8 +79,9 @@ async def test_lsp_positions_and_formatting_of_a_cr_only_document(client: Langua
     assert edit.new_text == format_source(text) and "\r" not in edit.new_text
 
 
-async def test_lsp_formatting_of_deep_nesting_answers_no_edit(client: LanguageClient) -> None:
-    uri, found = await _open(client, "deep.tnet", DEEP)
+@pytest.mark.parametrize("kind", sorted(DEEP))
+async def test_lsp_formatting_of_deep_nesting_answers_no_edit(client: LanguageClient, kind: str) -> None:
+    uri, found = await _open(client, f"deep-{kind}.tnet", DEEP[kind])
     assert [d.code for d in found if d.code.startswith("TN1")] == ["TN107"]
     edits = await client.text_document_formatting_async(
         lsp.DocumentFormattingParams(lsp.TextDocumentIdentifier(uri), lsp.FormattingOptions(2, True))
