@@ -14,6 +14,7 @@ import re
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 from typing import NamedTuple
 
@@ -25,6 +26,7 @@ from thinknet_dsl.base import limits
 from thinknet_dsl.base.lines import lines_with_ends, split_lines
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.diagnostics.render import text as render_text
+from thinknet_dsl.lint.config import _beyond_bounds
 from thinknet_dsl.lint.reference import explain
 from thinknet_dsl.lsp.incremental import IncrementalParser
 from thinknet_dsl.lsp.workspace import check_buffer
@@ -303,6 +305,36 @@ def test_deep_nesting_is_a_located_error(tmp_path: Path, kind: str, command: lis
     depth = sum(source.count(o, 0, at) - source.count(c, 0, at) for o, c in ("{}", "()", "[]"))
     assert source[at] == ("[" if kind == "lists" else "(") and depth == limits.MAX_NESTING  # the first one past
     assert not (tmp_path / "out").exists() and run.seconds < 10
+
+
+#: Lint configurations tomllib choked on, and where each is past a bound (`line:column` after its table).
+TOML = {
+    "nested arrays": ("a = " + "[" * 100_000 + "]" * 100_000, "1:69: brackets nest deeper than 64 levels"),
+    "nested tables": ("a = " + "{b = " * 3_000 + "1" + "}" * 3_000, "1:325: brackets nest deeper than 64 levels"),
+    "digits": ("fail-on = " + "9" * 5_000, "1:11: a number has 5,000 digits, over the limit of 100"),
+    "dotted key": ("a." * 100_000 + "b = 1", "1:128: a dotted key has more than 64 parts"),
+}
+
+
+@pytest.mark.parametrize("name", ["tnet.toml", "pyproject.toml"])
+@pytest.mark.parametrize("kind", TOML)
+def test_a_hostile_lint_configuration_is_a_located_error(tmp_path: Path, kind: str, name: str) -> None:
+    """tomllib recursed on nesting (RecursionError), handed `int()` 5,000 digits (ValueError) and
+    took minutes over a dotted key of 100,000 parts: tracebacks or a hang of `tnetc lint`."""
+    text, at = TOML[kind]
+    table = "[tool.tnetc]\n" if name == "pyproject.toml" else ""
+    write(tmp_path / name, table + text + "\n")
+    write(tmp_path / "kb.tnet", BASE)
+    run = tnetc(tmp_path, "lint", "--no-cache", "kb.tnet")
+    line, _, rest = at.partition(":")
+    assert run.code == 2 and f"error: {name}:{int(line) + bool(table)}:{rest}" in run.out, run.out[-500:]
+    assert run.seconds < 10
+
+
+def test_a_lint_configuration_at_the_bounds_is_read() -> None:
+    text = "[other]\n" + "a." * 63 + "b = " + "9" * 100 + "\nc = " + "[" * 64 + "]" * 64 + '\nd = "[[[.{{"\n'
+    assert tomllib.loads(text) and _beyond_bounds(text) is None
+    assert _beyond_bounds(text.replace("a." * 63, "a." * 64)) == "2:128: a dotted key has more than 64 parts"
 
 
 def _without_spans(value: object) -> object:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from thinknet_dsl.base.fileio import read_text
+from thinknet_dsl.base.limits import MAX_NESTING, MAX_NUMBER_DIGITS
 from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.diagnostics.codes import CODES, Severity
@@ -30,6 +31,17 @@ _KEY_PART = re.compile(r'"[^"]*"|\'[^\']*\'|[A-Za-z0-9_-]+')
 _HEADER = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]")
 _ASSIGNMENT = re.compile(r"""^\s*((?:"[^"]*"|'[^']*'|[A-Za-z0-9_.\s-])+?)\s*=""")
 _PREFIX = re.compile(r"TN[0-9]{0,3}")
+#: What `_beyond_bounds` looks at in TOML: brackets, dots, separators and digit runs; strings and
+#: comments are passed over whole.
+_TOML_TOKEN = re.compile(
+    r'"""(?:\\.|[^\\])*?"""'
+    r"|'''.*?'''"
+    r'|"(?:\\.|[^"\\\n])*"'
+    r"|'[^'\n]*'"
+    r"|#[^\n]*"
+    r"|[\[\]{}.=,\n]|[0-9][0-9_]*",
+    re.DOTALL,
+)
 
 
 class ConfigError(ValueError):
@@ -95,6 +107,31 @@ def _read(path: Path) -> str:
     except (OSError, UnicodeDecodeError) as error:
         reason = getattr(error, "strerror", None) or error
         raise ConfigError(f"{display_path(path)}: cannot read the configuration: {reason}") from None
+
+
+def _beyond_bounds(text: str) -> str | None:
+    """`line:column: what` of the first place in the TOML `text` past tnetc's bounds, which tomllib
+    does not keep: brackets nested deeper than `MAX_NESTING` (it recurses), a dotted key of more
+    parts (time quadratic in them), a number of more than `MAX_NUMBER_DIGITS` digits (`int()`
+    refuses 4,300). None if there is none."""
+    depth = dots = 0
+    for token in _TOML_TOKEN.finditer(text):
+        word, problem = token[0], ""
+        if word == ".":
+            dots += 1
+            if dots >= MAX_NESTING:
+                problem = f"a dotted key has more than {MAX_NESTING} parts"
+        elif word in "[{]}=,\n":
+            dots = 0
+            depth += 1 if word in "[{" else -1 if word in "]}" else 0
+            if depth > MAX_NESTING:
+                problem = f"brackets nest deeper than {MAX_NESTING} levels"
+        elif word[0].isdigit() and (digits := len(word.replace("_", ""))) > MAX_NUMBER_DIGITS:
+            problem = f"a number has {digits:,} digits, over the limit of {MAX_NUMBER_DIGITS}"
+        if problem:
+            at = token.start()
+            return f"{text.count(chr(10), 0, at) + 1}:{at - text.rfind(chr(10), 0, at)}: {problem}"
+    return None
 
 
 def _parts(key: str) -> tuple[str, ...]:
@@ -172,6 +209,8 @@ class _Reader:
 def load_config(path: Path) -> Config:
     """The configuration in `path` (a `tnet.toml`, or a `pyproject.toml` with `[tool.tnetc]`)."""
     text = _read(path)
+    if problem := _beyond_bounds(text):
+        raise ConfigError(f"{display_path(path)}:{problem}")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
