@@ -255,6 +255,28 @@ def test_a_ten_megabyte_string_is_one_error_in_bounded_memory_and_output(tmp_pat
     assert run.seconds < 20 and run.peak_mb < 400
 
 
+SURROGATES = (
+    'domain d "a\\ud83d b"\ntype part "x\\udc00"\naction A(p: part "\\ud800") { }\n'
+    'task T {\n  subtasks A "\\ud83d"\n  sequence A(_)\n}\nmanager T\n'
+)
+
+
+def test_a_surrogate_escape_is_a_warning_and_kept_as_written(tmp_path: Path) -> None:
+    """`"\\ud83d"` in a string put a lone surrogate into the knowledge base: `compile -t prompt`,
+    `-t json`, `-t schema` and `plan` ended in UnicodeEncodeError tracebacks."""
+    write(tmp_path / "kb.tnet", SURROGATES)
+    checked = tnetc(tmp_path, "check", "--no-cache", "kb.tnet")
+    found = re.findall(
+        r"kb\.tnet:(\d+:\d+): TN106 \[warning\] `\\(u\w+)` in a string is half of a surrogate", checked.out
+    )
+    assert checked.code == 0 and found == [("1:10", "ud83d"), ("2:11", "udc00"), ("3:18", "ud800"), ("5:14", "ud83d")]
+    command = ["compile", "--no-cache", "-t", "prompt", "-t", "json", "-t", "schema", "-o", "out", "kb.tnet"]
+    assert tnetc(tmp_path, *command).code == 0
+    written = {p.name: p.read_bytes().decode("utf-8") for p in (tmp_path / "out").iterdir()}  # strict UTF-8
+    assert json.loads(written["d.ir.json"])["domain"]["description"] == "a\\ud83d b"
+    assert {"T.prompt.txt", "T.schema.json"} <= set(written)
+
+
 DIGITS = BASE + "problem kit {\n  objects { screw: part { size = »" + "9" * 5_000 + " } }\n}\n"
 FLOAT = BASE + "robot arm { limit payload »" + "1" * 4_400 + ".5 }\n"
 

@@ -119,13 +119,19 @@ def _unquote(token: Token, diagnostics: list[Diagnostic], span: ir.Span) -> str:
 
     def replace(match: re.Match[str]) -> str:
         escape = match.group(1)
-        if escape.startswith("u") and len(escape) == 5:
-            return chr(int(escape[1:], 16))
+        code = int(escape[1:], 16) if escape.startswith("u") and len(escape) == 5 else None
+        if code is not None and not 0xD800 <= code <= 0xDFFF:
+            return chr(code)
         if escape in _ESCAPES:
             return _ESCAPES[escape]
-        diagnostics.append(
-            Diagnostic("TN106", f"unknown escape `\\{escape}` in a string", span, help="write `\\\\` for a backslash")
-        )
+        if code is None:
+            message, advice = f"unknown escape `\\{escape}` in a string", "write `\\\\` for a backslash"
+        else:  # a lone surrogate, which no UTF-8 output (prompt, JSON, run file) can hold
+            message, advice = (
+                f"`\\{escape}` in a string is half of a surrogate pair, not a character",
+                "write the character",
+            )
+        diagnostics.append(Diagnostic("TN106", message, span, help=advice))
         return "\\" + escape
 
     return _ESCAPE.sub(replace, body)
