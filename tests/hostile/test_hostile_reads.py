@@ -316,13 +316,24 @@ def test_the_size_limit_is_configurable(project: Path) -> None:
     )
 
 
-@pytest.mark.parametrize("name", ["a\\0b", "a\\0b.tnet", "\\ud800.tnet"])
+@pytest.mark.parametrize("name", ["a\\0b", "a\\0b.tnet"])
 def test_an_import_no_file_can_have_is_located(project: Path, name: str) -> None:
     kb(project, f'import "{name}"')
     result = cli("check", "kb.tnet")
     assert result.exit_code == 1
     shown = name.replace("\\0", "\\x00")
     assert f"kb.tnet:2:8: TN002 [error] cannot import `{shown}`: no file can have this name" in result.stdout
+
+
+def test_an_import_of_a_surrogate_escape_names_the_file_as_written(project: Path) -> None:
+    """`\\ud800` is no character (TN106): the import names the file `\\ud800.tnet`, as written."""
+    kb(project, 'import "\\ud800.tnet"')
+    result = cli("check", "kb.tnet")
+    assert result.exit_code == 1
+    assert "kb.tnet:2:8: TN106 [warning] `\\ud800` in a string is half of a surrogate pair" in result.stdout
+    assert "kb.tnet:2:8: TN002 [error] cannot import `\\ud800.tnet`: No such file or directory" in result.stdout
+    (project / "\\ud800.tnet").write_text("type bolt\n", encoding="utf-8")
+    assert "TN002" not in cli("check", "kb.tnet").stdout
 
 
 def test_the_language_server_reads_what_check_reads(hostile: Path, tmp_path: Path) -> None:
