@@ -295,6 +295,27 @@ def test_no_cache_writes_no_cache_and_no_key(repo: Path, own_user_cache: Path, m
     assert not (own_user_cache / "tnetc").exists() and not (repo / ".tnetc_cache").exists()
 
 
+def test_an_import_made_after_a_check_is_read(repo: Path) -> None:
+    """A result with an import not read was cached on the files read alone: making the file
+    changed nothing until the cache was cleared."""
+    Path("kb.tnet").write_text('import "lib.tnet"\ntype part\n', encoding="utf-8")
+    assert "kb.tnet:1:8: TN002 [error] cannot import `lib.tnet`" in tnetc("check", "kb.tnet").stdout
+    Path("lib.tnet").write_text("type bolt\n", encoding="utf-8")
+    assert "TN002" not in tnetc("check", "kb.tnet").stdout
+
+
+def test_a_narrower_project_root_is_not_answered_from_the_wider_ones_entry(repo: Path) -> None:
+    """The project root decides what an import may read, so it is part of the entry's key."""
+    Path("sub").mkdir()
+    Path("common.tnet").write_text("type part\n", encoding="utf-8")
+    Path("sub/kb.tnet").write_text('import "../common.tnet"\n', encoding="utf-8")
+    Path("tnet.toml").write_text("", encoding="utf-8")
+    assert "TN004" not in tnetc("check", "sub/kb.tnet").stdout
+    Path("sub/tnet.toml").write_text("", encoding="utf-8")  # `common.tnet` is now outside the project
+    done = tnetc("check", "sub/kb.tnet")
+    assert done.returncode == 1 and "sub/kb.tnet:1:8: TN004 [error] cannot import" in done.stdout
+
+
 # ----------------------------------------------------------------------------- the key
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from thinknet_dsl.base import fileio, gcpause
+from thinknet_dsl.base.project import project_root
 from thinknet_dsl.base.usercache import CacheFolder
 from thinknet_dsl.compiler import head as cache_head
 from thinknet_dsl.compiler.fingerprint import tool_fingerprint
@@ -57,8 +58,9 @@ class Compilation:
 
 
 def _entry_names(root: Path, project: Path | None) -> tuple[str, str]:
-    """The entry's two files: the head (file hashes and diagnostics), and the IR."""
-    where = f"{os.path.abspath(root)}\n{Path.cwd()}\n{project and os.path.abspath(project)}"
+    """The entry's two files: the head (file hashes and diagnostics), and the IR. The project root
+    is part of the key: what it lets in is part of the result."""
+    where = f"{os.path.abspath(root)}\n{Path.cwd()}\n{os.path.abspath(project) if project else project_root(root)}"
     key = hashlib.sha256(f"{tool_fingerprint()}\n{where}".encode()).hexdigest()[:32]
     return f"{key}.diagnostics.json", f"{key}.ir.json"
 
@@ -137,6 +139,6 @@ def compile_file(
         diagnostics = resolution.diagnostics + (check(resolution.kb, resolution.broken_names) if read else [])
     diagnostics.sort(key=Diagnostic.sort_key)
     compilation = Compilation(resolution.kb, diagnostics, hashes=resolution.hashes)
-    if entry and read:
+    if entry and read and resolution.complete:
         _store(*entry, resolution.hashes, compilation)
     return compilation

@@ -35,6 +35,9 @@ class Resolution:
     broken_names: set[str] = field(default_factory=set)
     #: Every file read, with the SHA-256 of its bytes (the cache's key).
     hashes: dict[str, str] = field(default_factory=dict)
+    #: Whether every import was read: if not, the result also hangs on files `hashes` cannot
+    #: follow (made, or let in, later), so it is not cached.
+    complete: bool = True
 
 
 def display_path(path: Path) -> str:
@@ -97,6 +100,11 @@ def load(
     broken: set[str] = set()
     hashes: dict[str, str] = {}
     done: set[Path] = set()
+    skipped: list[Diagnostic] = []  # the imports not read
+
+    def unread(diagnostic: Diagnostic) -> None:
+        skipped.append(diagnostic)
+        diagnostics.append(diagnostic)
 
     def visit(path: Path, via: ir.Import | None, stack: tuple[Path, ...]) -> None:
         shown = display_path(path)
@@ -116,17 +124,17 @@ def load(
         try:
             outside = refusal(path, project)
         except ValueError:  # a NUL or a lone surrogate
-            diagnostics.append(_not_read(via, shown, "no file can have this name"))
+            unread(_not_read(via, shown, "no file can have this name"))
             return
         if outside is not None:
-            diagnostics.append(_not_read(via, shown, outside, "TN004", help=OUTSIDE_HELP))
+            unread(_not_read(via, shown, outside, "TN004", help=OUTSIDE_HELP))
             return
         try:
             data = reader(path)
         except OSError as error:
             missing = via is not None and not isinstance(error, FileRefused)
             relative = f"the path is relative to `{display_path(stack[-1].parent)}`" if missing else None
-            diagnostics.append(_not_read(via, shown, error.strerror or type(error).__name__, help=relative))
+            unread(_not_read(via, shown, error.strerror or type(error).__name__, help=relative))
             return
         done.add(path)
         hashes[shown] = hashlib.sha256(data).hexdigest()
@@ -145,7 +153,7 @@ def load(
     visit(_absolute(root), None, ())
     root_module = next((m for m in modules if m.path == display_path(root)), None)
     kb, merge_diagnostics = merge(modules, root_module, root.stem)
-    return Resolution(kb, diagnostics + merge_diagnostics, broken, hashes)
+    return Resolution(kb, diagnostics + merge_diagnostics, broken, hashes, complete=not skipped)
 
 
 def identifier(stem: str) -> str:
