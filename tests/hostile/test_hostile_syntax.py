@@ -14,6 +14,7 @@ import re
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 from typing import NamedTuple
 
@@ -25,7 +26,10 @@ from thinknet_dsl.base import limits
 from thinknet_dsl.base.lines import lines_with_ends, split_lines
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.diagnostics.render import text as render_text
+from thinknet_dsl.lint.config import _beyond_bounds
 from thinknet_dsl.lint.reference import explain
+from thinknet_dsl.lsp.incremental import IncrementalParser
+from thinknet_dsl.lsp.workspace import check_buffer
 from thinknet_dsl.model import ir
 from thinknet_dsl.syntax.comments import comments
 from thinknet_dsl.syntax.format import FormatError, format_source
@@ -107,6 +111,19 @@ def test_doc_comment_lines_without_a_declaration_end_quickly(tmp_path: Path, lin
     assert f"docs.tnet:{lines}:4: TN101 [error] unexpected end of file" in run.out
     assert run.seconds < (10 if lines == 16_000 else 30), run.seconds
     assert run.peak_mb < 300
+
+
+def test_the_language_server_checks_100000_doc_comment_lines_quickly(tmp_path: Path) -> None:
+    """The language server stalled 18 s on each check of 16,000 `///` lines; it checks 100,000,
+    and again after a change, in seconds."""
+    text = "///\n" * 100_000
+    path = write(tmp_path / "docs.tnet", text)
+    parser = IncrementalParser()
+    for edit, line in (("", 100_000), ("x", 100_001)):  # the first check, then one after typing
+        started = time.perf_counter()
+        checked = check_buffer(path, {path: text + edit}, parser)
+        assert time.perf_counter() - started < 10
+        assert [(d.code, d.span.line) for d in checked.diagnostics if d.is_error] == [("TN101", line)]
 
 
 def _best_of_two(text: str) -> float:
@@ -238,13 +255,37 @@ def test_a_ten_megabyte_string_is_one_error_in_bounded_memory_and_output(tmp_pat
     assert run.seconds < 20 and run.peak_mb < 400
 
 
+SURROGATES = (
+    'domain d "a\\ud83d b"\ntype part "x\\udc00"\naction A(p: part "\\ud800") { }\n'
+    'task T {\n  subtasks A "\\ud83d"\n  sequence A(_)\n}\nmanager T\n'
+)
+
+
+def test_a_surrogate_escape_is_a_warning_and_kept_as_written(tmp_path: Path) -> None:
+    """`"\\ud83d"` in a string put a lone surrogate into the knowledge base: `compile -t prompt`,
+    `-t json`, `-t schema` and `plan` ended in UnicodeEncodeError tracebacks."""
+    write(tmp_path / "kb.tnet", SURROGATES)
+    checked = tnetc(tmp_path, "check", "--no-cache", "kb.tnet")
+    found = re.findall(
+        r"kb\.tnet:(\d+:\d+): TN106 \[warning\] `\\(u\w+)` in a string is half of a surrogate", checked.out
+    )
+    assert checked.code == 0 and found == [("1:10", "ud83d"), ("2:11", "udc00"), ("3:18", "ud800"), ("5:14", "ud83d")]
+    command = ["compile", "--no-cache", "-t", "prompt", "-t", "json", "-t", "schema", "-o", "out", "kb.tnet"]
+    assert tnetc(tmp_path, *command).code == 0
+    written = {p.name: p.read_bytes().decode("utf-8") for p in (tmp_path / "out").iterdir()}  # strict UTF-8
+    assert json.loads(written["d.ir.json"])["domain"]["description"] == "a\\ud83d b"
+    assert {"T.prompt.txt", "T.schema.json"} <= set(written)
+
+
 DIGITS = BASE + "problem kit {\n  objects { screw: part { size = »" + "9" * 5_000 + " } }\n}\n"
 FLOAT = BASE + "robot arm { limit payload »" + "1" * 4_400 + ".5 }\n"
 
 
 @pytest.mark.parametrize("source", [DIGITS, FLOAT], ids=["integer", "float"])
 @pytest.mark.parametrize(
-    "command", [["check"], ["fmt", "--check"], ["compile", "-t", "json", "-o", "out"]], ids=["check", "fmt", "json"]
+    "command",
+    [["check"], ["lint"], ["fmt", "--check"], ["compile", "-t", "json", "-o", "out"]],
+    ids=["check", "lint", "fmt", "json"],
 )
 def test_a_number_over_python_digit_limit_is_a_located_error(tmp_path: Path, source: str, command: list[str]) -> None:
     text, at = marked(source)
@@ -286,6 +327,36 @@ def test_deep_nesting_is_a_located_error(tmp_path: Path, kind: str, command: lis
     depth = sum(source.count(o, 0, at) - source.count(c, 0, at) for o, c in ("{}", "()", "[]"))
     assert source[at] == ("[" if kind == "lists" else "(") and depth == limits.MAX_NESTING  # the first one past
     assert not (tmp_path / "out").exists() and run.seconds < 10
+
+
+#: Lint configurations tomllib choked on, and where each is past a bound (`line:column` after its table).
+TOML = {
+    "nested arrays": ("a = " + "[" * 100_000 + "]" * 100_000, "1:69: brackets nest deeper than 64 levels"),
+    "nested tables": ("a = " + "{b = " * 3_000 + "1" + "}" * 3_000, "1:325: brackets nest deeper than 64 levels"),
+    "digits": ("fail-on = " + "9" * 5_000, "1:11: a number has 5,000 digits, over the limit of 100"),
+    "dotted key": ("a." * 100_000 + "b = 1", "1:128: a dotted key has more than 64 parts"),
+}
+
+
+@pytest.mark.parametrize("name", ["tnet.toml", "pyproject.toml"])
+@pytest.mark.parametrize("kind", TOML)
+def test_a_hostile_lint_configuration_is_a_located_error(tmp_path: Path, kind: str, name: str) -> None:
+    """tomllib recursed on nesting (RecursionError), handed `int()` 5,000 digits (ValueError) and
+    took minutes over a dotted key of 100,000 parts: tracebacks or a hang of `tnetc lint`."""
+    text, at = TOML[kind]
+    table = "[tool.tnetc]\n" if name == "pyproject.toml" else ""
+    write(tmp_path / name, table + text + "\n")
+    write(tmp_path / "kb.tnet", BASE)
+    run = tnetc(tmp_path, "lint", "--no-cache", "kb.tnet")
+    line, _, rest = at.partition(":")
+    assert run.code == 2 and f"error: {name}:{int(line) + bool(table)}:{rest}" in run.out, run.out[-500:]
+    assert run.seconds < 10
+
+
+def test_a_lint_configuration_at_the_bounds_is_read() -> None:
+    text = "[other]\n" + "a." * 63 + "b = " + "9" * 100 + "\nc = " + "[" * 64 + "]" * 64 + '\nd = "[[[.{{"\n'
+    assert tomllib.loads(text) and _beyond_bounds(text) is None
+    assert _beyond_bounds(text.replace("a." * 63, "a." * 64)) == "2:128: a dotted key has more than 64 parts"
 
 
 def _without_spans(value: object) -> object:
