@@ -56,7 +56,7 @@ CODES: dict[str, Code] = _codes(
     ("TN103", "unterminated-string", E, "A string literal has no closing quote."),
     ("TN104", "duplicate-statement", E, "A statement that may appear once appears twice."),
     ("TN105", "misplaced-statement", E, "A statement that does not belong in this block."),
-    ("TN106", "invalid-escape", W, "A string contains an unknown escape sequence."),
+    ("TN106", "invalid-escape", W, "A string contains an unknown or lone-surrogate escape sequence."),
     ("TN107", "nesting-too-deep", E, f"Brackets nest deeper than {limits.MAX_NESTING} levels."),
     ("TN108", "string-too-long", E, f"A string literal is longer than {limits.MAX_STRING_CHARS:,} characters."),
     ("TN109", "number-too-long", E, f"A number literal has more than {limits.MAX_NUMBER_DIGITS} digits."),

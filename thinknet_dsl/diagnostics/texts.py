@@ -148,10 +148,12 @@ _TEXTS: dict[str, str] = {
     """,
     "TN106": """
         ## What it does
-        Warns about an unknown escape sequence in a string, such as `\\q`; it is kept as written.
+        Warns about an unknown escape sequence in a string, such as `\\q`, or a `\\uXXXX` escape
+        of half a surrogate pair (`\\ud83d`), which is no character; either is kept as written.
 
         ## Use instead
-        Write `\\\\` for a backslash; the escapes are `\\" \\\\ \\n \\t \\r \\0 \\/ \\uXXXX`.
+        Write `\\\\` for a backslash; the escapes are `\\" \\\\ \\n \\t \\r \\0 \\/ \\uXXXX`;
+        write a character beyond `\\uFFFF` itself (`🙂`), not as two escapes.
     """,
     "TN107": """
         ## What it does
