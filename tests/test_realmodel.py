@@ -32,9 +32,9 @@ TNETC = [sys.executable, "-c", "from thinknet_dsl.cli import main; main()"]
 KB = str(ROOT / "examples" / "assembly.tnet")
 #: The calls a desk-lamp run may make: its six nodes, and as many repairs of parameters.
 CALLS = "12"
-#: The calls an evaluation run may make: a solar car needs 34 nodes, which would take the model an
-#: hour on two cores; desk_lamp's six fit.
-EVAL_CALLS = "8"
+#: The calls an evaluation run may make: the root and a level below it (a solar car needs 34 nodes,
+#: which would take the model a quarter of an hour on two cores; bench/real_model.py runs them).
+EVAL_CALLS = "4"
 #: llama.cpp's threads: every core this process may use (its default is half).
 THREADS = str(len(os.sched_getaffinity(0)))
 #: The longest the server may take to load the model and answer its first request (s).
@@ -157,27 +157,10 @@ def _constructed(run: dict) -> None:
     assert [n["task"] for n in asked if not n["format_ok"]] == [], [n["findings"] for n in asked]
 
 
-def test_plan_through_llama_cpp_server(server: str, tmp_path: Path, record_property) -> None:
-    # the defaults: `--structured auto` finds that the server refuses `json_schema` and takes the next
-    # dialect; `--timeout`: a call takes 10-60 s on 2 busy cores, and the server answers one at a time
-    done, run = _plan(tmp_path, "--llm", "openai:gemma", "--timeout", "600", env={"TNETC_LLM_BASE_URL": server})
-    _record(run, record_property)
-    _constructed(run)
-    said = [line for line in done.stderr.splitlines() if "refused json_schema" in line]
-    assert len(said) == 1 and "json_object+schema" in said[0], done.stderr  # fell back once, said so once
-
-
-def test_plan_in_process_with_gemma(tmp_path: Path, record_property) -> None:
-    _, run = _plan(tmp_path, "--llm", "local:gemma-3-270m")
-    _record(run, record_property)
-    _constructed(run)
-    assert all(e["reply"]["meta"]["constraint"] == "grammar" for e in run["exchanges"])  # the node's own grammar
-
-
 def test_eval_in_process_with_gemma(tmp_path: Path, record_property) -> None:
-    out = tmp_path / "eval.json"
+    out, report = tmp_path / "eval.json", tmp_path / "report"
     evaluate = ["eval", KB, "--llm", "local:gemma-3-270m", "--samples", "2", "--max-calls", EVAL_CALLS]
-    done = _tnetc(tmp_path, *evaluate, "--json", str(out))
+    done = _tnetc(tmp_path, *evaluate, "--json", str(out), "--report", str(report))
     (evaluation,) = json.loads(out.read_text(encoding="utf-8"))["evaluations"]
     record_property("overall", json.dumps(evaluation["overall"]))
     print(done.stdout)
@@ -187,5 +170,22 @@ def test_eval_in_process_with_gemma(tmp_path: Path, record_property) -> None:
     ]
     assert all(0 < r["calls"] <= int(EVAL_CALLS) for r in runs)
     assert "local:gemma-3-270m" in done.stdout  # the table names the model
+    files = sorted(report.glob("*/*/*.run.json"))
+    assert len(files) == len(runs), files
+    for file in files:  # each decoded in-process under its node's grammar
+        run = json.loads(file.read_text(encoding="utf-8"))
+        _record(run, record_property)
+        _constructed(run)
+        assert all(e["reply"]["meta"]["constraint"] == "grammar" for e in run["exchanges"])
     for run in runs:  # a run the model completed fitted every pattern on the first attempt
         assert run["format_ok_before"] or not run["complete"], run
+
+
+def test_plan_through_llama_cpp_server(server: str, tmp_path: Path, record_property) -> None:
+    # the defaults: `--structured auto` finds that the server refuses `json_schema` and takes the next
+    # dialect; `--timeout`: a call takes 10-60 s on 2 busy cores, and the server answers one at a time
+    done, run = _plan(tmp_path, "--llm", "openai:gemma", "--timeout", "600", env={"TNETC_LLM_BASE_URL": server})
+    _record(run, record_property)
+    _constructed(run)
+    said = [line for line in done.stderr.splitlines() if "refused json_schema" in line]
+    assert len(said) == 1 and "json_object+schema" in said[0], done.stderr  # fell back once, said so once
