@@ -309,3 +309,142 @@ def test_planner_choice_errors_are_usage_errors(args: list[str], message: str) -
 def test_unknown_problem_suggests_one() -> None:
     code, _, err = invoke(str(ASSEMBLY), "--problem", "desk_lam")
     assert code == 2 and "did you mean `desk_lamp`?" in err
+
+
+# ----------------------------------------------------------------------------- every plan is verified
+
+
+def first_fault(kb: ir.KnowledgeBase, problem: str, steps: list[dict]) -> tuple[int, str] | tuple[None, str]:
+    """Where a plan breaks by the IR's semantics (not the verifier's): the 1-based step that cannot run
+    and one predicate it lacks, else (None, an unmet goal's predicate)."""
+    source = kb.problems[problem]
+    state = {(a.predicate, *(x.name for x in a.args)) for a in source.init if not a.negated}
+    for index, step in enumerate(steps, 1):
+        action, values = kb.actions[step["action"]], step["parameters"]
+
+        def fact(atom: ir.Atom, values: dict = values) -> tuple:
+            return (atom.predicate, *(values.get(a.name, a.name) for a in atom.args))
+
+        failing = [a for a in action.requires if (fact(a) in state) == a.negated]
+        if failing:
+            return index, failing[0].predicate
+        state -= {fact(a) for a in action.effect if a.negated}
+        state |= {fact(a) for a in action.effect if not a.negated}
+    unmet = [a for a in source.goal if ((a.predicate, *(x.name for x in a.args)) in state) == a.negated]
+    assert unmet, "the plan is valid"
+    return None, unmet[0].predicate
+
+
+def drop_leaf(node: dict, keep: list[bool]) -> dict:
+    """`node` without the leaves whose entry in `keep` (consumed left to right) is False."""
+    children = []
+    for child in node["children"]:
+        if child["children"]:
+            children.append(drop_leaf(child, keep))
+        elif keep.pop(0):
+            children.append(child)
+    return {**node, "children": children}
+
+
+def planner_returning(monkeypatch: pytest.MonkeyPatch, change: object) -> list[dict]:
+    """Make `tnetc solve`'s planner return its real plan as `change` alters it; the real plans, as returned."""
+    from thinknet_dsl.backends.planning import solve as module
+
+    real, returned = module.solve, []
+
+    def wrapped(*args: object, **kwargs: object) -> tuple[dict, list]:
+        plan, diagnostics = real(*args, **kwargs)
+        returned.append(json.loads(json.dumps(plan)))
+        return change(plan), diagnostics
+
+    monkeypatch.setattr(module, "solve", wrapped)
+    return returned
+
+
+def without_step(index: int) -> object:
+    """A change that drops step `index` (0-based, negative from the end) from the sequence and the tree."""
+
+    def change(plan: dict) -> dict:
+        steps = plan["subtask_sequence"]
+        keep = [True] * len(steps)
+        keep[index] = False
+        changed = {**plan, "subtask_sequence": [s for s, k in zip(steps, keep, strict=True) if k]}
+        if "tree" in plan:
+            changed["tree"] = drop_leaf(plan["tree"], keep)
+        return changed
+
+    return change
+
+
+@pytest.mark.extra("planners")
+@pytest.mark.parametrize(
+    ("mode", "index"),
+    [("--flat", 0), ("--hierarchical", 0), ("--hierarchical", -1)],
+    ids=["flat-step-cannot-run", "htn-step-cannot-run", "htn-goal-unmet"],
+)
+def test_an_invalid_plan_from_the_planner_is_reported_and_not_written(
+    kbs: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, mode: str, index: int
+) -> None:
+    change = without_step(index)
+    returned = planner_returning(monkeypatch, change)
+    out = tmp_path / "plan.json"
+    code, stdout, err = invoke(str(ASSEMBLY), "--problem", "desk_lamp", mode, "-o", str(out))
+    assert (code, stdout, out.exists()) == (1, "", False), err
+    bad = change(returned[0])
+    planner = bad["planner"]
+    step, predicate = first_fault(kbs["assembly"], "desk_lamp", bad["subtask_sequence"])
+    last = err.strip().splitlines()[-1]
+    assert last.startswith(f"error: `{planner}` returned an invalid plan for `desk_lamp`: "), err
+    assert last.endswith(f"the plan was not written to `{out}`")
+    if step is not None:
+        action = bad["subtask_sequence"][step - 1]["action"]
+        assert f"step {step} `{action}" in last and "cannot run" in last and predicate in last
+    else:
+        assert f"goal `{predicate}" in last and "not reached" in last
+    assert "assembly.tnet:" in err and "Traceback" not in err  # located at the `.tnet` source
+
+
+@pytest.mark.extra("planners")
+def test_a_tree_that_does_not_fit_the_hierarchy_is_reported(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The sequence runs and reaches the goal; only the tree drops a leaf."""
+
+    def change(plan: dict) -> dict:
+        keep = [True] * len(plan["subtask_sequence"])
+        keep[0] = False
+        return {**plan, "tree": drop_leaf(plan["tree"], keep)}
+
+    planner_returning(monkeypatch, change)
+    code, stdout, err = invoke(str(ASSEMBLY), "--problem", "desk_lamp", "--hierarchical")
+    assert (code, stdout) == (1, ""), err
+    assert "`aries` returned an invalid plan for `desk_lamp`: " in err and "the plan was not printed" in err
+    assert "LOAD" in err.strip().splitlines()[-1]  # the root, whose children no longer fit its pattern
+
+
+@pytest.mark.extra("planners")
+@pytest.mark.parametrize("mode", ["--flat", "--hierarchical"])
+def test_a_valid_plan_comes_out_unchanged(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, mode: str) -> None:
+    returned = planner_returning(monkeypatch, lambda plan: plan)
+    out = tmp_path / "plan.json"
+    code, _, err = invoke(str(ASSEMBLY), "--problem", "desk_lamp", mode, "-o", str(out))
+    assert code == 0, err
+    assert json.loads(out.read_text(encoding="utf-8")) == returned[0]
+    assert "verified" in err
+
+
+GOALS_HOLD = """
+domain d "no task, and the goal holds at the start"
+predicate ready
+action Prepare { requires not ready effect ready }
+task Work { subtasks Prepare  sequence Prepare }
+problem p { init { ready } goal { ready } }
+"""
+
+
+@pytest.mark.extra("planners")
+def test_an_empty_hierarchical_plan_is_a_plan_without_a_tree(tmp_path: Path) -> None:
+    """Aries returns it as a time-triggered plan, not a sequential one."""
+    path = tmp_path / "holds.tnet"
+    path.write_text(GOALS_HOLD, encoding="utf-8")
+    code, out, err = invoke(str(path), "--problem", "p", "--hierarchical")
+    assert code == 0, err
+    assert json.loads(out) == {"problem": "p", "planner": "aries", "subtask_sequence": []}

@@ -22,7 +22,7 @@ COMMANDS: dict[str, str] = {
     "rule": "thinknet_dsl.lint.command:rule_command",
     "schema": "thinknet_dsl.compiler.command:schema",
     "simulate": "thinknet_dsl.sim.command:simulate",
-    "solve": "thinknet_dsl.backends.planning.command:solve_command",
+    "solve": "thinknet_dsl.verify.command:solve_command",
     "test": "thinknet_dsl.testing.command:test",
     "verify": "thinknet_dsl.verify.command:verify_command",
 }

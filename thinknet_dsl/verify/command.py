@@ -1,7 +1,9 @@
-"""`tnetc verify`: a plan or run file checked against a problem of a knowledge base."""
+"""`tnetc verify`: a plan or run file checked against a problem of a knowledge base; `tnetc solve`:
+a planner's plan for a problem, verified before it is handed out."""
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -9,7 +11,18 @@ import click
 
 from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.compiler.command import usable
-from thinknet_dsl.shell import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE, echo_diagnostics, fail, with_cache_options
+from thinknet_dsl.shell import (
+    EXIT_FINDINGS,
+    EXIT_OK,
+    EXIT_USAGE,
+    PLANNERS_MISSING,
+    check_outputs,
+    echo_diagnostics,
+    emit_text,
+    fail,
+    stdout_or_file,
+    with_cache_options,
+)
 
 
 @click.command(name="verify")
@@ -49,3 +62,69 @@ def verify_command(
         echo_diagnostics([f.diagnostic for f in report.findings], files=kb.files)
         click.echo(summary(report), nl=False)
     sys.exit(EXIT_OK if report.valid else EXIT_FINDINGS)
+
+
+@click.command(name="solve")
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--problem", required=True, help="The problem of FILE to plan for.")
+@click.option(
+    "--planner", default=None, help="An installed unified-planning engine (default: fast-downward flat, aries HTN)."
+)
+@click.option(
+    "--hierarchical/--flat",
+    default=False,
+    show_default=True,
+    help="Plan through the task hierarchy (HDDL), or with the actions alone (PDDL).",
+)
+@click.option(
+    "--timeout",
+    type=click.FloatRange(min=0, min_open=True),
+    default=60.0,
+    show_default=True,
+    help="Seconds the planner may search.",
+)
+@click.option("--depth", type=click.IntRange(min=0), default=None, help="The deepest decomposition aries tries.")
+@stdout_or_file("plan")
+@with_cache_options
+def solve_command(
+    file: Path,
+    problem: str,
+    planner: str | None,
+    hierarchical: bool,
+    timeout: float,
+    depth: int | None,
+    out: Path | None,
+    cache_dir: Path | None,
+    no_cache: bool,
+) -> None:
+    """Find a reference plan for a problem of FILE with a symbolic planner, in the paper's output format.
+
+    The plan is verified first: one the planner got wrong is reported, not written."""
+    from thinknet_dsl.verify.solution import plan_errors
+
+    check_outputs([out])
+    kb = usable(file, cache_dir, no_cache, "Nothing was solved.", problem=problem).kb
+    try:
+        from thinknet_dsl.backends.planning.solve import PlannerChoiceError, PlanningError, solve
+
+        plan, diagnostics = solve(kb, problem, hierarchical=hierarchical, planner=planner, timeout=timeout, depth=depth)
+    except ImportError:
+        fail(PLANNERS_MISSING)
+    except PlannerChoiceError as error:
+        fail(str(error))
+    except PlanningError as error:
+        fail(str(error), EXIT_FINDINGS)
+    echo_diagnostics(diagnostics, files=kb.files)
+    text = json.dumps(plan, indent=2, ensure_ascii=False) + "\n"
+    errors = plan_errors(kb, problem, text)
+    if errors:
+        echo_diagnostics([f.diagnostic for f in errors], err=True, files=kb.files)
+        unused = f"not written to `{out}`" if out is not None else "not printed"
+        first = errors[0].diagnostic.message
+        fail(
+            f"`{plan['planner']}` returned an invalid plan for `{problem}`: {first}; the plan was {unused}",
+            EXIT_FINDINGS,
+        )
+    emit_text(text, out)
+    steps = len(plan["subtask_sequence"])
+    click.echo(f"Plan for `{problem}` by {plan['planner']}: {steps} step(s), verified.", err=True)

@@ -4,8 +4,9 @@
 Downward for flat problems, Aries for hierarchical ones, unless another is named) within a time
 limit, and maps the plan back to IR names: `{"subtask_sequence": [{"action", "parameters"}],
 "planner", "problem"}`, plus for hierarchical plans `"tree"`, the decomposition over IR task words
-only (auxiliary tasks are flattened into their parent). Only object-typed parameters appear: the
-others are the LLM's.
+only (auxiliary tasks are flattened into their parent; no tree for an empty task network). Only
+object-typed parameters appear: the others are the LLM's. The plans are not checked here: `tnetc
+solve` verifies each (`verify.solution`) before it hands it out.
 
 Traps handled here: the credits banner engines print (silenced); Aries's log file, which it
 writes into the system temporary directory on every call unless given a stream (it gets one in
@@ -13,7 +14,7 @@ a private directory, removed afterwards); Fast Downward's `output.sas`, which it
 working directory, where concurrent runs would overwrite each other's (it runs in the private
 directory); engines that ignore their time limit (ended after a grace period); engines that
 cannot read the task hierarchy (refused for hierarchical problems instead of silently planning
-without it).
+without it); Aries's empty plans, which come as time-triggered plans, not sequential ones.
 """
 
 from __future__ import annotations
@@ -146,6 +147,15 @@ def _nodes(decomposition: Any, network: Any, planning: Planning) -> list[dict]:
     return nodes
 
 
+def _actions(plan: Any) -> list[Any]:
+    """A plan's action instances in order; Aries returns an empty plan as a time-triggered one."""
+    from unified_planning.plans import TimeTriggeredPlan
+
+    if isinstance(plan, TimeTriggeredPlan):
+        return [action for _, action, _ in sorted(plan.timed_actions, key=lambda timed: timed[0])]
+    return list(plan.actions)
+
+
 def _failure(status: str, name: str, problem: str, timeout: float, depth: int | None, log: str) -> PlanningError:
     """The message for a run without a plan; `status` is the result's, or the engine's exception."""
     if status == "TIMEOUT":
@@ -235,7 +245,7 @@ def solve(
     if result is None or result.plan is None:
         status = outcome.get("crash") or result.status.name
         raise _failure(status, name, problem, timeout, depth, log_text)
-    steps = result.plan.action_plan.actions if hierarchical else result.plan.actions
+    steps = _actions(result.plan.action_plan if hierarchical else result.plan)
     found: dict[str, Any] = {
         "problem": problem,
         "planner": name,
@@ -244,5 +254,6 @@ def solve(
     if hierarchical:
         network = planning.problem.task_network
         roots = _nodes(result.plan.decomposition, network, planning)
-        found["tree"] = roots[0] if roots else None  # the network has one task, or none
+        if roots:  # the network has one task, or none (a problem without a task whose goals hold)
+            found["tree"] = roots[0]
     return found, planning.diagnostics

@@ -1,0 +1,32 @@
+"""A planner's plan checked before `tnetc solve` hands it out: planners are not trusted.
+
+The plan is read back from the JSON text `solve` would write, as a plan file, and checked the way
+`tnetc verify` checks one: its steps run in the problem (the first step that cannot run, with its
+failing preconditions, or the goals left unmet) and, for a hierarchical plan, its tree is checked
+against the knowledge base (every node's children fit its task's patterns and arguments, the
+leaves spell the sequence). A flat plan is not asked to decompose the problem's task: it was
+planned without the hierarchy. unified-planning's second opinion is not asked either: the
+planner's plan came through the same library.
+"""
+
+from __future__ import annotations
+
+from thinknet_dsl.model import ir
+from thinknet_dsl.verify.execute import execute
+from thinknet_dsl.verify.findings import Finding
+from thinknet_dsl.verify.plan import parse_plan
+from thinknet_dsl.verify.problem import ProblemContext
+from thinknet_dsl.verify.report import verify
+
+
+def plan_errors(kb: ir.KnowledgeBase, problem: str, text: str) -> list[Finding]:
+    """The errors found in `text`, a plan `solve` returned for `problem`, in order; none when it is valid."""
+    read, diagnostics = parse_plan(text, "the planner's plan")
+    if read is None:  # solve wrote a shape tnetc cannot read: its own fault, reported all the same
+        return [Finding(d) for d in diagnostics]
+    context = ProblemContext.named(kb, problem)
+    if read.roots is None:
+        findings = execute(context, read.flat()).findings
+    else:
+        findings = verify(context, read, second_opinion=False).findings
+    return [f for f in findings if f.is_error]
