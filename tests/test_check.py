@@ -275,9 +275,15 @@ CASES = [
     ),
     Case(
         "TN310",
-        "action »Wave(p: part) { effect holding(p) }",
-        "action Wave(p: part) { requires not holding(p); effect holding(p) }",
-        "action `Wave` has no `requires`, so it cannot be exported to PDDL",
+        "action »Wave(p: part) { requires holding(p) }",
+        "action Wave(p: part) { requires holding(p) }\ntask Greet(p: part) { subtasks Wave; sequence Wave(p) }",
+        "action `Wave` changes nothing and no task uses it, so no plan needs it",
+    ),
+    Case(
+        "TN310-neither",
+        "action »Report {}",
+        "action Report {}\ntask Close { subtasks Report; sequence Report }",
+        "action `Report` changes nothing and no task uses it, so no plan needs it",
     ),
     Case(
         "TN311-reversed",

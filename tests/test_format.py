@@ -737,7 +737,7 @@ def test_random_lists_stay_within_100_columns(entries: list[tuple[str, str | Non
         subtasks=tuple(ir.Subtask(name=n, description=d) for n, d in entries),
         sequences=(ir.Choice(options=tuple(map(word, names))),) if len(names) > 1 else (),
     )
-    action = ir.Action(name="A", params=params, requires=atoms, effect=atoms, has_requires=True, has_effect=True)
+    action = ir.Action(name="A", params=params, requires=atoms, effect=atoms)
     robot = ir.Robot(name="r", can=tuple(ir.NameRef(name=n) for n in names))
     problem = ir.Problem(
         name="p",

@@ -425,11 +425,7 @@ def test_a_file_imported_by_two_linted_files_is_reported_once(run, tmp_path: Pat
     for name in ("one", "two"):
         write(tmp_path / f"{name}.tnet", kb(TIDY) + 'import "shared.tnet"\n')
     result = run("lint", "one.tnet", "two.tnet", "--format", "concise")
-    assert sorted(codes(result)) == [
-        "TN304",
-        "TN308",
-        "TN310",
-    ]  # check's findings there; style ones only in linted files
+    assert sorted(codes(result)) == ["TN304", "TN308"]  # check's findings there; style ones only in linted files
 
 
 def test_a_linted_file_that_cannot_be_read_is_told_apart(tmp_path: Path) -> None:

@@ -87,7 +87,6 @@ def test_action_statements() -> None:
     assert action.doc == "Take one part.\nWith the gripper."
     assert [str(a) for a in action.requires] == ["hand_empty", "located(p)", "not broken(p)"]
     assert [str(a) for a in action.effect] == ["holding(p)", "not hand_empty"]
-    assert action.has_requires and action.has_effect
     n, tags = action.params[1], action.params[2]
     assert (n.type.name, n.default, n.description) == ("int", 2, "how many")
     assert (str(tags.type), tags.default) == ("list[text]", ["a", "b"])
@@ -99,9 +98,11 @@ def test_action_statements() -> None:
     )
 
 
-def test_action_without_requires_is_flagged() -> None:
-    action = only("action Wave { effect waved }")
-    assert not action.has_requires and action.has_effect
+def test_an_action_may_leave_out_requires_and_effect() -> None:
+    assert only("action Wave { effect waved }").requires == ()
+    assert only("action Look { requires lit }").effect == ()
+    nothing = only("action Report {}")
+    assert (nothing.requires, nothing.effect, nothing.params) == ((), (), ())
 
 
 def test_task_statements() -> None:

@@ -208,33 +208,33 @@ def test_large_repetition_stays_linear(tmp_path: Path) -> None:
     assert lengths == set(range(1, 41))
 
 
-UNPLANNABLE = """
+EMPTY_CLAUSES = """
 domain d "test"
 type thing
 predicate done(t: thing)
-action Good(t: thing) { requires done(t) effect done(t) }
-action Wave(t: thing) { requires done(t) }
+action Mark(t: thing) { effect done(t) }
+action Check(t: thing) { requires done(t) }
+action Report {}
 task T(t: thing) {
-  subtasks Good, Wave
-  sequence Good(t) | Wave(t)
+  subtasks Mark, Check, Report
+  sequence Mark(t) Check(t) Report | Report
 }
 manager T
-problem p { objects { x: thing } init { done(x) } goal { done(x) } task T(t = x) }
+problem p { objects { x: thing } goal { done(x) } task T(t = x) }
 """
 
 
 @pytest.mark.extra("planners")
-def test_an_action_without_effect_is_left_out_with_located_tn310(tmp_path: Path) -> None:
-    kb = kb_of(tmp_path, UNPLANNABLE)
+def test_actions_without_requires_or_effect_are_exported_as_such(tmp_path: Path) -> None:
+    kb = kb_of(tmp_path, EMPTY_CLAUSES)
     h = compile_hierarchy(kb)
-    assert methods_of(h, "T") == [["Good"]]
-    (dropped,) = h.diagnostics
-    assert dropped.code == "TN310" and "Wave" in dropped.message
-    assert (dropped.span.line, dropped.span.column) == (9, UNPLANNABLE.splitlines()[8].index("Wave") + 1)
+    assert methods_of(h, "T") == [["Mark", "Check", "Report"], ["Report"]] and h.diagnostics == []
     planning = planning_problem(kb, "p", hierarchical=True)
-    assert [a.name for a in planning.problem.actions] == ["Good"]
-    codes = [(d.code, d.span.line) for d in planning.diagnostics]
-    assert ("TN310", 6) in codes and ("TN310", 9) in codes  # the action itself, and the method it costs
+    actions = {a.name: a for a in planning.problem.actions}
+    assert sorted(actions) == ["Check", "Mark", "Report"] and planning.diagnostics == []
+    assert (actions["Mark"].preconditions, [str(e) for e in actions["Mark"].effects]) == ([], ["done(t) := true"])
+    assert ([str(c) for c in actions["Check"].preconditions], actions["Check"].effects) == (["done(t)"], [])
+    assert (actions["Report"].parameters, actions["Report"].preconditions, actions["Report"].effects) == ([], [], [])
 
 
 # ----------------------------------------------------------------------------- unified-planning problems
@@ -278,7 +278,7 @@ def test_initial_task_network(assembly: ir.KnowledgeBase, clear_table: ir.Knowle
     dinner = planning_problem(clear_table, "after_dinner", hierarchical=True).problem
     assert [str(t) for t in dinner.task_network.subtasks] == ["t1: ClearTable(dish_rack, cutlery_bin)"]
     # an object argument left out of the problem's `task` call is chosen by the planner
-    kb = kb_of(tmp_path, UNPLANNABLE.replace("task T(t = x)", ""))
+    kb = kb_of(tmp_path, EMPTY_CLAUSES.replace("task T(t = x)", ""))
     network = planning_problem(kb, "p", hierarchical=True).problem.task_network
     assert [v.name for v in network.variables] == ["t"]
 

@@ -405,36 +405,40 @@ def unused_predicate(ctx: Context) -> Iterator[Diagnostic]:
 
 
 @rule("TN310")
-def not_plannable(ctx: Context) -> Iterator[Diagnostic]:
-    """An action lacks `requires` or `effect`.
+def inert_action(ctx: Context) -> Iterator[Diagnostic]:
+    """An action changes nothing and no task uses it.
 
     ## What it does
-    Reports each action without a `requires` statement, an `effect` statement, or both
-    (`requires` with no atoms after it counts as present).
+    Reports each action without `effect` that no task's sequence uses. Leaving out `requires`
+    (the action can always run) or `effect` (it changes nothing) is fine otherwise: a check, a
+    report or a no-op step in a task's sequence is a real step of a plan. Skipped when there is
+    a manager (TN304 then reports every word no task reaches) or when some declaration failed
+    to parse.
 
     ## Why is this bad?
-    Without both, the action cannot be exported to PDDL, so symbolic planners and plan
-    validators cannot use it.
+    No planner ever needs a step that changes nothing, and no task expands to it, so no plan
+    will contain it: its `effect` is missing, or the sequence that should use it.
 
     ## Example
     ```tnet
-    action Wave(p: part) { skill arm.wave(p) }
+    action Wave(p: part) { requires holding(p) }
     ```
 
     ## Use instead
     ```tnet
-    action Wave(p: part) { requires holding(p); effect not holding(p); skill arm.wave(p) }
+    action Wave(p: part) { requires holding(p); effect not holding(p) }
     ```
     """
+    if ctx.kb.managers or ctx.broken:
+        return
+    used = set().union(*ctx.children.values())
     for action in ctx.kb.actions.values():
-        missing = [word for word, has in (("requires", action.has_requires), ("effect", action.has_effect)) if not has]
-        if missing:
-            shown = " or ".join(f"`{m}`" for m in missing)
+        if not action.effect and action.name not in used:
             yield Diagnostic(
                 "TN310",
-                f"action `{action.name}` has no {shown}, so it cannot be exported to PDDL",
+                f"action `{action.name}` changes nothing and no task uses it, so no plan needs it",
                 action.span,
-                help=f"add {' and '.join(f'`{m}`' for m in missing)} so the action can be exported to PDDL",
+                help="give it an `effect`, or use it in a task's `sequence`",
             )
 
 

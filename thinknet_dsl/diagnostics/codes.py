@@ -81,7 +81,7 @@ CODES: dict[str, Code] = _codes(
     ("TN307", "no-manager", W, "The knowledge base declares no `manager`."),
     ("TN308", "unused-parameter", W, "An object parameter is used nowhere."),
     ("TN309", "unused-predicate", W, "A predicate is used in no condition, effect or state."),
-    ("TN310", "not-plannable", W, "An action lacks `requires` or `effect`: no PDDL export."),
+    ("TN310", "inert-action", W, "An action changes nothing and no task uses it."),
     ("TN311", "invalid-repetition", E, "A repetition's bounds are empty or reversed, or a pattern is too large."),
     ("TN312", "action-expected", E, "A name that must be an action is a task."),
     ("TN313", "task-expected", E, "A name that must be a task is an action."),

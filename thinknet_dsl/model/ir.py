@@ -190,8 +190,6 @@ class Action(Node):
     doc: str = ""
     requires: tuple[Atom, ...] = ()
     effect: tuple[Atom, ...] = ()
-    has_requires: bool = False
-    has_effect: bool = False
     skill: SkillBinding | None = None
 
 

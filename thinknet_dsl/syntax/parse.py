@@ -449,8 +449,6 @@ class _Builder(Transformer):
             doc=self._doc(docs, body),
             requires=tuple(requires),
             effect=tuple(effect),
-            has_requires="requires" in found,
-            has_effect="effect" in found,
             skill=skill.value if skill else None,
             span=self._span(name),
         )

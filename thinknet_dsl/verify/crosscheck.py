@@ -58,8 +58,6 @@ def cross_check(context: ProblemContext, execution: Execution) -> CrossCheck:
         instances = []
         for g in execution.grounded[:judged]:
             assert g.action is not None
-            if ("action", g.action.name) not in names:
-                return CrossCheck(None, detail=f"not run: action `{g.action.name}` (step {g.index}) is not exported")
             up_action = up_problem.action(names["action", g.action.name])
             args = [up_problem.object(names["object", g.bound.values[p.name]]) for p in up_action.parameters]
             instances.append(ActionInstance(up_action, args))

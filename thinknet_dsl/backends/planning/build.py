@@ -3,9 +3,9 @@
 - types (with single inheritance) -> `UserType(name, father)`; every declared type is in every
   problem, so that all problems of a knowledge base share one domain;
 - predicates -> boolean fluents, false unless the problem's `init` says otherwise (closed world);
-- actions with `requires` and `effect` -> `InstantaneousAction`s over their object-typed
-  parameters (the others are the LLM's); `not` gives a negative precondition or a delete effect;
-  an action without both is left out (TN310);
+- actions -> `InstantaneousAction`s over their object-typed parameters (the others are the
+  LLM's); `not` gives a negative precondition or a delete effect; no `requires` is an action that
+  can always run, no `effect` one that changes nothing;
 - problems -> objects from `Problem.instances()` (`screw: part[4]` gives `screw_1` ... `screw_4`),
   the initial state and the goals;
 - hierarchical: the tasks and methods of `hierarchy.compile_hierarchy`, and as initial task network
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from thinknet_dsl.backends.errors import BackendError
-from thinknet_dsl.backends.planning.hierarchy import Hierarchy, compile_hierarchy, object_params, plannable
+from thinknet_dsl.backends.planning.hierarchy import Hierarchy, compile_hierarchy, object_params
 from thinknet_dsl.backends.planning.names import Names, Origin
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
@@ -67,16 +67,6 @@ class Domain:
         }
         self.actions: dict[str, Any] = {}
         for action in kb.actions.values():
-            if not plannable(action):
-                self.diagnostics.append(
-                    Diagnostic(
-                        "TN310",
-                        f"action `{action.name}` has no `requires` or no `effect`; it is left out of the PDDL domain",
-                        action.span,
-                        help="add `requires` and `effect` so that planners can use it",
-                    )
-                )
-                continue
             up_action = InstantaneousAction(
                 self.names.claim(action.name, Origin("action", action.name, action.span)),
                 OrderedDict((p.name, self._param_type(p, action.name)) for p in object_params(action.params)),
@@ -160,7 +150,6 @@ class Domain:
         for fluent in self.fluents.values():
             up_problem.add_fluent(fluent, default_initial_value=False)
         up_problem.add_actions(self.actions.values())
-        diagnostics: list[Diagnostic] = []
         if problem is not None:
             objects = {
                 name: Object(names.claim(name, Origin("object", name, decl.span)), self.types[decl.type.name])
@@ -178,24 +167,18 @@ class Domain:
             for method in self.methods:
                 up_problem.add_method(method)
             if problem is not None:
-                diagnostics += self._initial_network(up_problem, problem, objects)
-        return Planning(up_problem, names, diagnostics, self.hierarchy)
+                self._initial_network(up_problem, problem, objects)
+        return Planning(up_problem, names, [], self.hierarchy)
 
-    def _initial_network(self, up_problem: Any, problem: ir.Problem, objects: dict[str, Any]) -> list[Diagnostic]:
+    def _initial_network(self, up_problem: Any, problem: ir.Problem, objects: dict[str, Any]) -> None:
         """Fill the initial task network from the problem's `task` call or the first manager task word."""
         start = problem.start or (ir.Call(name=self.kb.manager_tasks[0]) if self.kb.manager_tasks else None)
         if start is None:
-            return []
+            return
         target = self.tasks.get(start.name) or self.actions.get(start.name)
         word = self.kb.task_word(start.name)
         if target is None or word is None:
-            return [
-                Diagnostic(
-                    "TN310",
-                    f"`{start.name}` cannot be exported to PDDL, so problem `{problem.name}` has an empty task network",
-                    start.span or problem.span,
-                )
-            ]
+            raise BackendError(f"{start.span or problem.span}: `{start.name}` is not declared; run `tnetc check`")
         network = up_problem.task_network
         binding = bind_arguments(word.name, word.params, start.args)
         args = []
@@ -210,7 +193,6 @@ class Domain:
                     f"{value.span}: `{param.name}` of `{word.name}` needs an object of problem `{problem.name}`"
                 )
         network.add_subtask(target, *args, ident="t1")
-        return []
 
 
 def planning_problems(

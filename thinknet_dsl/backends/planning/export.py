@@ -4,11 +4,15 @@ One domain file for the knowledge base (`assembly.domain.pddl`), one problem fil
 (`solar_car.problem.pddl`), and `assembly.names.pddl.json` (`.hddl` and `assembly.names.hddl.json`
 for the hierarchical export): every PDDL identifier, found through the writer's own `get_pddl_name`, with
 the IR name and `.tnet` span it stands for. The writer names every problem after its domain; the
-problem files are renamed after their problem (`(define (problem solar_car) ...`).
+problem files are renamed after their problem (`(define (problem solar_car) ...`). An action
+without `requires` or `effect` is written with `:precondition ()` or `:effect ()`, as the IPC
+domains write it: the writer leaves the field out, which the PDDL grammar allows but Fast
+Downward's translator (no `:effect`) and the `pddl` package (no `:precondition`) refuse.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 from pathlib import Path
@@ -19,6 +23,25 @@ from thinknet_dsl.backends.targets import Emitted, Job, target
 from thinknet_dsl.base.output import make_folder, write_file
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
+
+
+@functools.cache
+def _writer_class() -> type:
+    """unified-planning's `PDDLWriter`, writing `:precondition ()` and `:effect ()` for an action without them."""
+    from unified_planning.io import PDDLWriter
+
+    class Writer(PDDLWriter):
+        def _write_untimed_preconditions(self, item: Any, converter: Any, out: Any) -> None:
+            super()._write_untimed_preconditions(item, converter, out)
+            if not item.preconditions:
+                out.write("\n  :precondition ()")
+
+        def _write_untimed_effects(self, item: Any, converter: Any, out: Any, costs: Any) -> None:
+            super()._write_untimed_effects(item, converter, out, costs)
+            if not item.effects and item not in costs:
+                out.write("\n  :effect ()")
+
+    return Writer
 
 
 def _entry(writer: Any, planning: Planning, item: Any, params: list[Any] | None = None) -> tuple[str, dict]:
@@ -58,8 +81,7 @@ def export(
     kb: ir.KnowledgeBase, out: Path, *, hierarchical: bool, problem: str | None = None
 ) -> tuple[list[Path], list[Diagnostic]]:
     """Write the domain, the problem files (all, or only `problem`) and the name map to `out`."""
-    from unified_planning.io import PDDLWriter
-
+    writer_class = _writer_class()
     ext = "hddl" if hierarchical else "pddl"
     domain, plannings = planning_problems(
         kb, hierarchical=hierarchical, problems=None if problem is None else [problem]
@@ -70,11 +92,11 @@ def export(
     written = [domain_file]
     problems: dict[str, dict] = {}
     first = next(iter(plannings.values()), None) or domain.problem(None)
-    first_writer = PDDLWriter(first.problem)
+    first_writer = writer_class(first.problem)
     domain_text = first_writer.get_domain()
     write_file(domain_file, domain_text)
     for name, planning in plannings.items():
-        writer = first_writer if planning is first else PDDLWriter(planning.problem)
+        writer = first_writer if planning is first else writer_class(planning.problem)
         path = out / f"{name}.problem.{ext}"
         text = _PROBLEM_HEADER.sub(f"(define (problem {name.lower()})", writer.get_problem(), count=1)
         write_file(path, text)

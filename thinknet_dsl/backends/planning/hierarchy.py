@@ -16,9 +16,6 @@ Pure Python over the IR (no unified-planning here), so the structure is plain da
 - `body{m,}` (`*` is m = 0, `+` is m = 1) is recursive: `R = body^m | body R`;
 - a word's argument bound to a parent's parameter passes that method parameter; `_` or an omitted
   object argument becomes a free method parameter, chosen by the planner.
-
-An action that cannot be exported (no `requires` or no `effect`, TN310) leaves out every method
-that uses it, each reported at the word's span.
 """
 
 from __future__ import annotations
@@ -84,11 +81,6 @@ class Hierarchy:
 def object_params(params: Iterable[ir.Param]) -> tuple[ir.Param, ...]:
     """The parameters a planner sees: those of an object type."""
     return tuple(p for p in params if p.type.name not in ir.BUILTIN_TYPES)
-
-
-def plannable(action: ir.Action) -> bool:
-    """Whether an action can be exported: it has `requires` and `effect` (else TN310)."""
-    return action.has_requires and action.has_effect
 
 
 def _items(pattern: ir.Pattern) -> list[ir.Pattern]:
@@ -157,7 +149,6 @@ class _TaskCompiler:
         self.auxiliary: dict[int, tuple[ir.Pattern, TaskSpec]] = {}
         self.methods: dict[str, int] = {}  # methods so far, per (auxiliary) task
         self.kinds = {"alt": 0, "rep": 0}  # auxiliary tasks so far, per kind
-        self.reported: set[ir.Span | None] = set()
 
     def run(self) -> None:
         spec = self._declare(self.task.name, tuple(self.params.values()), self.task.span, auxiliary=False)
@@ -172,17 +163,12 @@ class _TaskCompiler:
 
     def _method(self, owner: TaskSpec, items: Sequence[ir.Pattern], span: ir.Span | None) -> None:
         scope = {var.name: var for var in owner.params}
-        steps = []
-        for item in items:
-            step = self._step(item, scope)
-            if step is None:
-                return
-            steps.append(step)
+        steps = [self._step(item, scope) for item in items]
         self.methods[owner.name] = number = self.methods.get(owner.name, 0) + 1
         name = f"{owner.name}__m{number}"
         self.out.methods.append(MethodSpec(name, owner.name, tuple(scope.values()), tuple(steps), span))
 
-    def _step(self, item: ir.Pattern, scope: dict[str, Var]) -> Step | None:
+    def _step(self, item: ir.Pattern, scope: dict[str, Var]) -> Step:
         if not isinstance(item, ir.Word):
             aux = self._auxiliary(item)
             return Step(aux.name, tuple(var.name for var in aux.params), item.span)
@@ -190,9 +176,6 @@ class _TaskCompiler:
         word = self.kb.task_word(call.name)
         if word is None:
             raise BackendError(f"{item.span}: `{call.name}` is not declared; run `tnetc check`")
-        if isinstance(word, ir.Action) and not plannable(word):
-            self._report_unplannable(item, word)
-            return None
         binding = bind_arguments(word.name, word.params, call.args)
         args = []
         for param in object_params(word.params):
@@ -207,20 +190,6 @@ class _TaskCompiler:
                     f"of `{self.task.name}` or `_`; run `tnetc check`"
                 )
         return Step(word.name, tuple(args), item.span)
-
-    def _report_unplannable(self, item: ir.Word, action: ir.Action) -> None:
-        if item.span in self.reported:
-            return
-        self.reported.add(item.span)
-        self.out.diagnostics.append(
-            Diagnostic(
-                "TN310",
-                f"action `{action.name}` cannot be exported to PDDL, so this alternative of `{self.task.name}` "
-                "is left out of the HDDL domain",
-                item.span,
-                help=f"give `{action.name}` both `requires` and `effect`",
-            )
-        )
 
     @staticmethod
     def _free(scope: dict[str, Var], param: ir.Param) -> str:

@@ -13,7 +13,8 @@ a private directory, removed afterwards); Fast Downward's `output.sas`, which it
 working directory, where concurrent runs would overwrite each other's (it runs in the private
 directory); engines that ignore their time limit (ended after a grace period); engines that
 cannot read the task hierarchy (refused for hierarchical problems instead of silently planning
-without it).
+without it); a flat problem's actions that change nothing, which unified-planning writes without
+`:effect` and Fast Downward then refuses (left out of the search: no flat plan needs one).
 """
 
 from __future__ import annotations
@@ -102,6 +103,18 @@ def _object(value: Any, planning: Planning) -> str:
 
 def _parameters(params: Iterable[Any], values: Iterable[Any], planning: Planning) -> dict[str, str]:
     return {param.name: _object(value, planning) for param, value in zip(params, values, strict=True)}
+
+
+def _searched(planning: Planning) -> Any:
+    """The problem the engine searches: a flat one without its actions that change nothing (a
+    hierarchical one keeps them for its methods)."""
+    problem = planning.problem
+    if planning.hierarchy is not None or all(action.effects for action in problem.actions):
+        return problem
+    searched = problem.clone()
+    searched.clear_actions()
+    searched.add_actions(action for action in problem.actions if action.effects)
+    return searched
 
 
 def _step(instance: Any, planning: Planning) -> dict:
@@ -211,12 +224,13 @@ def solve(
         raise PlannerChoiceError(f"--depth bounds the search of {', '.join(DEPTH_OPTIONS)} only, not of `{name}`")
     if name in DEPTH_OPTIONS and planning.hierarchy is not None:
         params.update(_depth_bounds(kb, planning.hierarchy, problem, name, depth))
+    searched = _searched(planning)
     outcome: dict[str, Any] = {}
 
     def run(log: IO[str], scratch: str) -> None:
         try:  # in `scratch`: Fast Downward writes its `output.sas` into the working directory
             with contextlib.chdir(scratch), OneshotPlanner(name=name, params=params) as running:
-                outcome["result"] = running.solve(planning.problem, timeout=timeout, output_stream=log)
+                outcome["result"] = running.solve(searched, timeout=timeout, output_stream=log)
         except Exception as error:  # the boundary to a foreign engine: any failure is its failure
             outcome["crash"] = f"{type(error).__name__}: {' '.join(str(error).split())[:200]}"
 
