@@ -11,12 +11,17 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from thinknet_dsl.backends.planning.solve import solve
 from thinknet_dsl.backends.thinknet_json import export_thinknet_json, import_thinknet_json
+from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.diagnostics.codes import Severity
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.compare import strip_spans
 from thinknet_dsl.syntax.format import format_module
 from thinknet_dsl.syntax.parse import parse_text
+from thinknet_dsl.verify.plan import PlanFile, Step
+from thinknet_dsl.verify.problem import ProblemContext
+from thinknet_dsl.verify.report import verify
 
 REFERENCE = Path(__file__).parent.parent.parent / "shared" / "reference" / "think_net_prompt" / "planner_LOAD.json"
 
@@ -140,6 +145,23 @@ def test_reference_round_trip_through_source(reference: dict[str, Any]) -> None:
     assert list(exported["PickPart"]) == list(reference["PickPart"])
     plan = exported["PlanAssembly"]["rules"]
     assert [d.split("-")[0] for d in plan["subtask_descriptions"]] == plan["possible_subtasks"]
+
+
+@pytest.mark.extra("planners")
+def test_reference_plans_by_its_hierarchy_alone(reference: dict[str, Any], tmp_path: Path) -> None:
+    """Its actions have neither `requires` nor `effect`: to a planner they always run and change
+    nothing, so Aries plans by the task hierarchy alone, and the plan verifies."""
+    path = tmp_path / "planner_LOAD.tnet"
+    text = format_module(imported(reference)) + '\nproblem lamp {\n  describe "Make a desk lamp."\n}\n'
+    path.write_text(text, encoding="utf-8")
+    kb = compile_file(path).kb
+    plan, _ = solve(kb, "lamp", hierarchical=True)
+    steps = [step["action"] for step in plan["subtask_sequence"]]
+    assert plan["tree"]["task"] == "LOAD" and steps[-1] == "ReportCompletion"
+    assert set(steps) <= {name for name, entry in reference.items() if entry["isFunc"]}
+    sequence = tuple(Step(step["action"], step["parameters"]) for step in plan["subtask_sequence"])
+    report = verify(ProblemContext(kb, kb.problems["lamp"]), PlanFile("plan.json", sequence))
+    assert report.valid and report.cross.valid is True, [f.diagnostic.message for f in report.findings]
 
 
 # ----------------------------------------------------------------------------- knowledge bases of our own
