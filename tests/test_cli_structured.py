@@ -35,9 +35,9 @@ def tnetc(folder: Path, *args: str, base_url: str) -> subprocess.CompletedProces
     return subprocess.run(command, capture_output=True, text=True, cwd=folder, env=env, timeout=120, check=False)
 
 
-def answers_from(run_file: Path):
-    """A `respond` answering each prompt as the run in `run_file` was answered."""
-    exchanges = json.loads(run_file.read_text(encoding="utf-8"))["exchanges"]
+def answers_from(*run_files: Path):
+    """A `respond` answering each prompt as the runs in `run_files` answered it."""
+    exchanges = [e for file in run_files for e in json.loads(file.read_text(encoding="utf-8"))["exchanges"]]
     by_prompt = {json.dumps(e["messages"]): e["reply"]["text"] for e in exchanges}
 
     def then(body) -> Step:
@@ -110,6 +110,22 @@ def test_eval_sends_the_dialect_named(run) -> None:
                      "--no-simulate", "--structured", "json_object+schema")  # fmt: skip
     assert result.exit_code == 0, result.output
     assert [dialect_of(r.body) for r in stub.requests] == ["json_object+schema"] * 2
+
+
+@pytest.mark.extra("planners")
+def test_eval_over_several_problems_finds_the_dialect_once(tmp_path: Path) -> None:
+    problems = ("desk_lamp", "solar_car")
+    for problem in problems:
+        offline = ["plan", "--no-cache", str(ASSEMBLY), "--problem", problem, "-o", f"{problem}.json"]
+        assert tnetc(tmp_path, *offline, base_url="http://127.0.0.1:9/v1").returncode == 0
+    answers = answers_from(*(tmp_path / f"{problem}.json" for problem in problems))
+    with OpenAIStub(respond=taking("json_object+schema", then=answers)) as stub:
+        done = tnetc(tmp_path, "eval", "--no-cache", str(ASSEMBLY), "--llm", "openai:m", "--no-simulate",
+                     base_url=stub.base_url)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "| `openai:m` | **all** | 2 | 100.0 % |" in done.stdout  # both runs planned, every reply fitting
+    said = [line for line in done.stderr.splitlines() if "refused" in line]
+    assert said == [f"server at {stub.base_url} refused json_schema; using json_object+schema (remembered)"]
 
 
 def test_a_planner_group_with_its_own_model_starts_from_what_the_manager_found(run, caplog) -> None:

@@ -41,8 +41,9 @@ def _folder(report: Path, file: Path, spec: str) -> Path:
 
 
 async def _trials(kb, spec: LLMSpec, problems: list[str], samples: int, backend: dict, **options):
-    """The trials of one knowledge base with one spec: one backend per problem, shared by its samples,
-    made with the `backend` options; `options` go to `evaluate`."""
+    """The trials of one knowledge base with one spec: one backend shared by every run (per problem
+    for a scheme that needs the problem), made with the `backend` options, so that a server's
+    dialect is found and said once; `options` go to `evaluate`."""
     from thinknet_dsl.evaluation.run import evaluate
     from thinknet_dsl.runtime import create_llm
     from thinknet_dsl.runtime.noisy import Noisy
@@ -50,10 +51,10 @@ async def _trials(kb, spec: LLMSpec, problems: list[str], samples: int, backend:
     made = {}
 
     def llm_for(context, sample: int):
-        problem = context.problem.name
-        if problem not in made:
-            made[problem] = create_llm(spec, context=context, **backend)
-        shared = made[problem]
+        key = context.problem.name if spec.scheme.needs_problem else None
+        if key not in made:
+            made[key] = create_llm(spec, context=context, **backend)
+        shared = made[key]
         return shared.for_sample(sample) if isinstance(shared, Noisy) else shared  # other faults per sample
 
     try:
