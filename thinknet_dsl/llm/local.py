@@ -176,9 +176,8 @@ class LocalModel:
         return f"LocalModel({self.target!r}, n_ctx={self.n_ctx}, structured={self.structured!r})"
 
     async def complete(self, request: Request) -> Reply:
-        started = time.perf_counter()
         constraint = decoded_under(self.structured, request)
-        answer = await asyncio.to_thread(self._complete, request, constraint)
+        answer, seconds = await asyncio.to_thread(self._complete, request, constraint)
         choice = answer["choices"][0]
         text = choice["message"].get("content")
         if not isinstance(text, str):
@@ -188,7 +187,7 @@ class LocalModel:
             text=text,
             model=self.target,
             usage=Usage(usage.get("prompt_tokens", 0), usage.get("completion_tokens", 0)),
-            latency_s=time.perf_counter() - started,
+            latency_s=seconds,
             meta={"finish_reason": choice.get("finish_reason"), "constraint": constraint, "attempts": 1},
         )
 
@@ -214,12 +213,14 @@ class LocalModel:
             raise LLMError(f"{where}: llama.cpp cannot read the grammar of the reply's {constraint}")
         return made
 
-    def _complete(self, request: Request, constraint: str) -> dict[str, Any]:
+    def _complete(self, request: Request, constraint: str) -> tuple[dict[str, Any], float]:
+        """The model's answer and the seconds it took (not counting the wait for the model's turn)."""
         grammar = self._grammar(request, constraint)
         model = self._model
         with model.lock:
+            started = time.perf_counter()
             try:
-                return model.llama.create_chat_completion(
+                answer = model.llama.create_chat_completion(
                     messages=[{"role": m.role, "content": m.content} for m in request.messages],
                     temperature=0.0 if request.temperature is None else request.temperature,
                     max_tokens=request.max_tokens or self.max_tokens,
@@ -228,3 +229,4 @@ class LocalModel:
                 )
             except (ValueError, RuntimeError) as error:  # a prompt over the context window, a grammar llama.cpp refuses
                 raise LLMError(f"{self.name}: node {request.node!r}: {error}") from None
+            return answer, time.perf_counter() - started
