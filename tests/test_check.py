@@ -102,6 +102,12 @@ CASES = [
         "type `mug` is not declared",
     ),
     Case(
+        "TN202-constant",
+        "constant spare: »prat",
+        "constant spare: part",
+        "type `prat` is not declared",
+    ),
+    Case(
         "TN202-builtin-object",
         PROBLEM.format(init="", start="").replace("shelf: place", "shelf: »text"),
         PROBLEM.format(init="", start=""),
@@ -130,6 +136,30 @@ CASES = [
         'action Hold(p: part) { requires not holding(p); effect holding(p); skill arm.hold(»q, "firm") }',
         'action Hold(p: part) { requires not holding(p); effect holding(p); skill arm.hold(p, "firm") }',
         "`q` is not a parameter of action `Hold`",
+    ),
+    Case(
+        "TN204-constant",
+        "type colour\nconstant red: colour\naction Hold(p: part) { requires not holding(p); effect holding(»blue) }",
+        "type colour\nconstant red: colour\naction Hold(p: part) { requires not holding(p); effect holding(p) }",
+        "`blue` is not a parameter of action `Hold`",
+    ),
+    Case(
+        "TN212-param",
+        "constant spare: part\naction Hold(»spare: part) { requires not holding(spare); effect holding(spare) }",
+        "constant spare: part\naction Hold(p: part) { requires not holding(p); effect holding(spare) }",
+        "parameter `spare` of `Hold` has the name of a constant",
+    ),
+    Case(
+        "TN212-object",
+        "constant spare: part\nproblem kit { objects { »spare: part }; goal { holding(spare) } }",
+        "constant spare: part\nproblem kit { objects { other: part }; goal { holding(spare) } }",
+        "object `spare` of problem `kit` has the name of a constant",
+    ),
+    Case(
+        "TN212-counted",
+        "constant screw_2: part\nproblem kit { objects { »screw: part[3] }; goal { holding(screw_2) } }",
+        "constant screw_4: part\nproblem kit { objects { screw: part[3] }; goal { holding(screw_4) } }",
+        "object `screw_2` of problem `kit` has the name of a constant",
     ),
     Case(
         "TN206-atom",

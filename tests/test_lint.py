@@ -95,11 +95,18 @@ def test_documented_example_shows_the_code_and_its_fix_does_not(run, tmp_path: P
         ("action Hold(Part: part) {}", ("TN602", "parameter `Part` of `Hold` is not snake_case")),
         ("problem Lunch { objects { cup: part } }", ("TN602", "problem `Lunch` is not snake_case")),
         ("problem lunch { objects { bigCup: part } }", ("TN602", "object `bigCup` of `lunch` is not snake_case")),
+        ("constant RedCup: part", ("TN602", "constant `RedCup` is not snake_case")),
     ],
 )
 def test_naming_rules_name_the_offender(run, tmp_path: Path, source: str, expected: tuple[str, str]) -> None:
     write(tmp_path / "kb.tnet", 'import "base.tnet"\n' + source + "\n")
     assert expected in [(code, message) for code, _, message in findings(run("lint", "kb.tnet", "--format", "concise"))]
+
+
+def test_a_constant_is_named_once_not_as_every_problems_object(run, tmp_path: Path) -> None:
+    write(tmp_path / "kb.tnet", 'import "base.tnet"\nconstant RedCup: part\nproblem a {}\nproblem b {}\n')
+    found = [m for code, _, m in findings(run("lint", "kb.tnet", "--format", "concise")) if "RedCup" in m]
+    assert found == ["constant `RedCup` is not snake_case"]
 
 
 @pytest.mark.parametrize("name", ["LOAD", "LOAD_KIT", "PickPart", "IOCheck", "Pick2"])

@@ -64,8 +64,9 @@ class Scope:
         return [*self.types, *counted]
 
 
-def param_scope(params: Iterable[ir.Param]) -> Scope:
-    return Scope({p.name: p.type for p in params})
+def param_scope(params: Iterable[ir.Param], constants: Mapping[str, ir.TypeRef] | None = None) -> Scope:
+    """A word's parameters, and the domain's constants it may name as well."""
+    return Scope({**(constants or {}), **{p.name: p.type for p in params}})
 
 
 def object_scope(problem: ir.Problem) -> Scope:
@@ -186,6 +187,11 @@ class Context:
         return self._fits[key]
 
     @cached_property
+    def constants(self) -> dict[str, ir.TypeRef]:
+        """The domain's constants with their types: names every action and task may use."""
+        return {c.name: ir.TypeRef(name=c.type.name, span=c.type.span) for c in self.kb.constants.values()}
+
+    @cached_property
     def params(self) -> dict[str, dict[str, ir.Param]]:
         """Each task word's parameters by name."""
         return {name: {p.name: p for p in word.params} for name, word in self.words.items()}
@@ -268,7 +274,7 @@ class Context:
     def atom_sites(self) -> list[AtomSite]:
         sites: list[AtomSite] = []
         for action in self.kb.actions.values():
-            scope, owner = param_scope(action.params), f"action `{action.name}`"
+            scope, owner = param_scope(action.params, self.constants), f"action `{action.name}`"
             sites += [AtomSite(atom, scope, owner, False) for atom in (*action.requires, *action.effect)]
         for problem in self.kb.problems.values():
             scope, owner = object_scope(problem), f"problem `{problem.name}`"
@@ -279,7 +285,7 @@ class Context:
     def call_sites(self) -> list[CallSite]:
         sites: list[CallSite] = []
         for name, words in self.pattern_words.items():
-            scope, owner = param_scope(self.kb.tasks[name].params), f"task `{name}`"
+            scope, owner = param_scope(self.kb.tasks[name].params, self.constants), f"task `{name}`"
             for word in words:
                 if callee := self.words.get(word.call.name):
                     sites.append(_call_site(word.call, callee, scope, owner, False))

@@ -8,6 +8,7 @@ from thinknet_dsl.check.context import (
     SCALARS,
     AtomSite,
     Context,
+    object_scope,
     rule,
     show_literal,
     span_of,
@@ -74,7 +75,8 @@ def undefined_type(ctx: Context) -> Iterator[Diagnostic]:
     ## What it does
     Checks that every parameter type is `text`, `int`, `float`, `bool`, `list[T]` or a
     declared object type (only `list` takes an item type), that every parent type is a
-    declared object type, and that every object of a problem has a declared object type.
+    declared object type, and that every constant and every object of a problem has a declared
+    object type.
 
     ## Why is this bad?
     An unknown type cannot be exported to PDDL, shown to the LLM or checked against
@@ -99,7 +101,8 @@ def undefined_type(ctx: Context) -> Iterator[Diagnostic]:
                 yield Diagnostic("TN202", found[0], span_of(ref, param), help=found[1])
             ref = ref.item
     named = [(f"`{t.name}`", t.parent) for t in kb.types.values() if t.parent]
-    named += [(f"object `{o.name}`", o.type) for p in kb.problems.values() for o in p.objects]
+    named += [(f"constant `{c.name}`", c.type) for c in kb.constants.values()]
+    named += [(f"object `{o.name}`", o.type) for p in kb.problems.values() for o in p.objects if not o.constant]
     for what, ref in named:
         if ref.name in ir.BUILTIN_TYPES:
             yield Diagnostic(
@@ -308,8 +311,10 @@ def unknown_argument(ctx: Context) -> Iterator[Diagnostic]:
                 yield Diagnostic(code, message, span_of(arg, site.call), help=hint)
 
 
-def _atom_arg_scope(site: AtomSite) -> str:
-    return "an object of" if site.in_problem else "a parameter of"
+def _atom_arg_scope(ctx: Context, site: AtomSite, name: str) -> str:
+    if site.in_problem:
+        return "an object of"
+    return "a constant of" if name in ctx.constants else "a parameter of"
 
 
 @rule("TN204")
@@ -319,7 +324,7 @@ def undefined_parameter(ctx: Context) -> Iterator[Diagnostic]:
     ## What it does
     Checks that every argument of an action's `requires` and `effect` atoms and of its
     `skill` is one of the action's parameters, and that every name passed in a task's
-    pattern is one of the task's parameters or `_` (chosen by the planner).
+    pattern is one of the task's parameters, a domain `constant` or `_` (chosen by the planner).
 
     ## Why is this bad?
     The name is bound to nothing, so the condition or the subtask's argument is
@@ -335,7 +340,7 @@ def undefined_parameter(ctx: Context) -> Iterator[Diagnostic]:
     action Hold(p: part) { requires not holding(p); effect holding(p) }
     ```
     """
-    add_param = "add it to the action's parameters"
+    add_param = "add it to the action's parameters, or declare it with `constant`"
     uses: list[tuple[Iterable[ir.ObjectValue], Mapping[str, object], str, str]] = []
     for site in ctx.atom_sites:
         if not site.in_problem:
@@ -343,12 +348,14 @@ def undefined_parameter(ctx: Context) -> Iterator[Diagnostic]:
     for action in ctx.kb.actions.values():
         if action.skill:
             values = (a.value for a in action.skill.args if isinstance(a.value, ir.ObjectValue))
-            uses.append((values, ctx.params[action.name], f"action `{action.name}`", add_param))
-    add_or_unbind = "add it to the task's parameters, or write `_` to let the planner choose"
+            uses.append((values, {**ctx.constants, **ctx.params[action.name]}, f"action `{action.name}`", add_param))
+    add_or_unbind = (
+        "add it to the task's parameters, declare it with `constant`, or write `_` to let the planner choose"
+    )
     for name, words in ctx.pattern_words.items():
         for word in words:
             values = (a.value for a in word.call.args if isinstance(a.value, ir.ObjectValue))
-            uses.append((values, ctx.params[name], f"task `{name}`", add_or_unbind))
+            uses.append((values, {**ctx.constants, **ctx.params[name]}, f"task `{name}`", add_or_unbind))
     for values, names, owner, otherwise in uses:
         for value in values:
             if value.name not in names and value.name != ir.UNBOUND:
@@ -394,8 +401,8 @@ def type_mismatch(ctx: Context) -> Iterator[Diagnostic]:
             if actual is not None and not ctx.fits(actual, param.type):
                 yield Diagnostic(
                     "TN207",
-                    f"`{arg.name}` is {_atom_arg_scope(site)} type `{actual}`, but parameter `{param.name}` "
-                    f"of predicate `{predicate.name}` takes `{param.type}`",
+                    f"`{arg.name}` is {_atom_arg_scope(ctx, site, arg.name)} type `{actual}`, "
+                    f"but parameter `{param.name}` of predicate `{predicate.name}` takes `{param.type}`",
                     arg.span,
                     help=f"pass a `{param.type}` here",
                 )
@@ -416,3 +423,60 @@ def type_mismatch(ctx: Context) -> Iterator[Diagnostic]:
                     yield Diagnostic(
                         "TN207", f"`{value.name}` has type `{actual}`, but {where}", span, help=f"pass a `{expected}`"
                     )
+
+
+@rule("TN212")
+def constant_clash(ctx: Context) -> Iterator[Diagnostic]:
+    """A parameter or a problem's object has the name of a domain constant.
+
+    ## What it does
+    Checks that no parameter of an action or task and no object of a problem (counted ones
+    included: `screw_2` of `screw: part[4]`) is named like a `constant`.
+
+    ## Why is this bad?
+    A constant is an object of every problem and a name every action and task may use; a
+    parameter or an object of the same name would make each use of the name ambiguous.
+
+    ## Example
+    ```tnet
+    type colour
+    constant red: colour
+    action Paint(red: colour) {}
+    ```
+
+    ## Use instead
+    ```tnet
+    type colour
+    constant red: colour
+    action Paint(paint: colour) {}
+    ```
+    """
+    constants = ctx.kb.constants
+    if not constants:
+        return
+    for word in ctx.words.values():
+        for param in word.params:
+            if param.name in constants:
+                yield Diagnostic(
+                    "TN212",
+                    f"parameter `{param.name}` of `{word.name}` has the name of a constant",
+                    param.span,
+                    help=f"rename the parameter; the constant is declared at {constants[param.name].span}",
+                )
+    for problem in ctx.kb.problems.values():
+        counted = object_scope(problem)
+        for decl in problem.objects:
+            if decl.constant:
+                continue
+            if decl.count is None:
+                clashes = [decl.name] if decl.name in constants else []
+            else:
+                clashes = [name for name in constants if counted.counted_base(name) == decl.name]
+            for name in clashes:
+                yield Diagnostic(
+                    "TN212",
+                    f"object `{name}` of problem `{problem.name}` has the name of a constant",
+                    decl.span,
+                    help=f"the constant is already an object of every problem ({constants[name].span}): "
+                    "rename or delete this object",
+                )

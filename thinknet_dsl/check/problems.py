@@ -88,6 +88,9 @@ def duplicate_object(ctx: Context) -> Iterator[Diagnostic]:
         taken: dict[str, ir.ObjectDecl] = {}
         for decl in problem.objects:
             base = scope.counted_base(decl.name) if decl.count is None else None
+            if decl.constant or taken.get(decl.name, decl).constant:
+                taken.setdefault(decl.name, decl)
+                continue  # a clash with a constant is TN212's
             if decl.name in taken:
                 message = f"object `{decl.name}` is declared twice in {owner}"
             elif base is not None:

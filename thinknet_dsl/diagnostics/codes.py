@@ -72,6 +72,7 @@ CODES: dict[str, Code] = _codes(
     ("TN208", "unknown-argument", E, "A keyword argument names no parameter, or repeats one."),
     ("TN209", "type-cycle", E, "Types inherit from each other in a cycle."),
     ("TN211", "reserved-name", E, "A declaration uses a built-in type's name."),
+    ("TN212", "constant-clash", E, "A parameter or a problem's object has the name of a domain constant."),
     ("TN301", "subtask-not-listed", E, "A sequence uses a word not in the task's `subtasks`."),
     ("TN302", "unproductive-task", E, "A task can never bottom out in executable actions."),
     ("TN303", "recursion-without-until", W, "A recursive task has no `until` rule."),

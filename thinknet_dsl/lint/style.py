@@ -82,6 +82,7 @@ def _snake_names(kb: ir.KnowledgeBase) -> Iterator[tuple[str, str, ir.Span | Non
         ("domain", kb.domain),
         *(("type", node) for node in kb.types.values()),
         *(("predicate", node) for node in kb.predicates.values()),
+        *(("constant", node) for node in kb.constants.values()),
         *(("planner", node) for node in kb.planners.values()),
         *(("robot", node) for node in kb.robots.values()),
         *(("problem", node) for node in kb.problems.values()),
@@ -93,7 +94,8 @@ def _snake_names(kb: ir.KnowledgeBase) -> Iterator[tuple[str, str, ir.Span | Non
     for owner in [*kb.predicates.values(), *_words(kb)]:
         yield from ((p.name, f"parameter `{p.name}` of `{owner.name}`", p.span) for p in owner.params)
     for problem in kb.problems.values():
-        yield from ((o.name, f"object `{o.name}` of `{problem.name}`", o.span) for o in problem.objects)
+        own = (o for o in problem.objects if not o.constant)
+        yield from ((o.name, f"object `{o.name}` of `{problem.name}`", o.span) for o in own)
 
 
 @style_rule("TN602")
@@ -101,8 +103,8 @@ def snake_case_naming(kb: ir.KnowledgeBase) -> Iterator[Diagnostic]:
     """A type, predicate, parameter, object or entity name is not snake_case.
 
     ## What it does
-    Checks that the domain, types, predicates, parameters, planners, robots, problems, their
-    objects, examples and tests are named in snake_case: lower-case words joined by `_`.
+    Checks that the domain, types, predicates, constants, parameters, planners, robots, problems,
+    their objects, examples and tests are named in snake_case: lower-case words joined by `_`.
 
     ## Why is this bad?
     snake_case names read as the things and facts of the world, PascalCase ones as the task

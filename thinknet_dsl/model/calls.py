@@ -44,7 +44,7 @@ def bind_arguments(word: str, params: Sequence[ir.Param], args: Sequence[ir.Arg]
 @dataclass(frozen=True)
 class PatternBinding:
     """How a pattern word binds one parameter of its callee: to a parameter of the pattern's task
-    (`parent`) or to a literal."""
+    (`parent`) or to a fixed value (`literal`: a literal, or a domain constant's name)."""
 
     param: str
     parent: str | None
@@ -53,15 +53,15 @@ class PatternBinding:
 
 def pattern_bindings(kb: ir.KnowledgeBase, word: ir.Word) -> tuple[PatternBinding, ...]:
     """What pattern word `word` binds of its callee's parameters: each to a parameter of the pattern's
-    task or to a literal (`_` binds nothing)."""
+    task or to a fixed value, a literal or a constant (`_` binds nothing)."""
     callee = kb.task_word(word.call.name)
     if callee is None:
         return ()
     values = bind_arguments(callee.name, callee.params, word.call.args).values
     return tuple(
         PatternBinding(name, value.name)
-        if isinstance(value, ir.ObjectValue)
-        else PatternBinding(name, None, value.value)
+        if isinstance(value, ir.ObjectValue) and value.name not in kb.constants
+        else PatternBinding(name, None, plain_value(value))
         for name, value in values.items()
         if not (isinstance(value, ir.ObjectValue) and value.name == ir.UNBOUND)
     )

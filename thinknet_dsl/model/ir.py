@@ -246,6 +246,8 @@ class ObjectDecl(Node):
     aliases: tuple[str, ...] = ()
     count: int | None = None
     properties: dict[str, LiteralValue] = {}
+    #: A domain constant, which the knowledge base adds to every problem's objects.
+    constant: bool = False
 
 
 def counted_name(name: str, index: int) -> str:
@@ -253,7 +255,21 @@ def counted_name(name: str, index: int) -> str:
     return f"{name}_{index}"
 
 
+class Constant(Node):
+    """A domain constant: an object of every problem, which actions and patterns may name."""
+
+    name: str
+    type: NameRef
+    doc: str = ""
+
+    def as_object(self) -> ObjectDecl:
+        """The constant as an object of a problem."""
+        return ObjectDecl(name=self.name, type=self.type, description=self.doc, constant=True, span=self.span)
+
+
 class Problem(Node):
+    """A problem; in a `KnowledgeBase` its `objects` begin with the domain's constants."""
+
     name: str
     description: str = ""
     doc: str = ""
@@ -317,7 +333,19 @@ class Import(Node):
 
 
 Declaration = (
-    Domain | Import | TypeDecl | PredicateDecl | Action | Task | Manager | Planner | Robot | Problem | Example | Test
+    Domain
+    | Import
+    | TypeDecl
+    | PredicateDecl
+    | Constant
+    | Action
+    | Task
+    | Manager
+    | Planner
+    | Robot
+    | Problem
+    | Example
+    | Test
 )
 
 
@@ -335,6 +363,7 @@ class KnowledgeBase(Node):
     files: tuple[str, ...] = ()
     types: dict[str, TypeDecl] = {}
     predicates: dict[str, PredicateDecl] = {}
+    constants: dict[str, Constant] = {}
     actions: dict[str, Action] = {}
     tasks: dict[str, Task] = {}
     managers: tuple[Manager, ...] = ()

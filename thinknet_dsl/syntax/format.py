@@ -80,7 +80,7 @@ _Value = str | _List | _Text
 _Spell = Callable[[str], str]
 _Statements = list[tuple[str, _Value]]
 #: Kinds whose declarations are not separated by blank lines.
-_GROUPED = (ir.Import, ir.TypeDecl, ir.PredicateDecl)
+_GROUPED = (ir.Import, ir.TypeDecl, ir.PredicateDecl, ir.Constant)
 
 
 class FormatError(ValueError):
@@ -492,6 +492,10 @@ def _predicate(decl: ir.PredicateDecl, spell: _Spell) -> str:
     return _documented(decl.doc, f"predicate {decl.name}", decl.params)
 
 
+def _constant(decl: ir.Constant, spell: _Spell) -> str:
+    return _documented(decl.doc, f"constant {decl.name}: {decl.type.name}")
+
+
 def _action(decl: ir.Action, spell: _Spell) -> str:
     statements: _Statements = []
     if decl.requires:
@@ -575,6 +579,7 @@ _FORMATTERS: dict[type, Callable[[Any, _Spell], str]] = {
     ir.Import: _import,
     ir.TypeDecl: _type_decl,
     ir.PredicateDecl: _predicate,
+    ir.Constant: _constant,
     ir.Action: _action,
     ir.Task: _task,
     ir.Manager: _manager,

@@ -14,6 +14,7 @@ DECLARATIONS = (
     "import",
     "type",
     "predicate",
+    "constant",
     "action",
     "task",
     "manager",

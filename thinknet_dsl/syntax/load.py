@@ -197,13 +197,15 @@ class _Namespace:
 
 
 def merge(modules: list[ir.Module], root: ir.Module | None, stem: str) -> tuple[ir.KnowledgeBase, list[Diagnostic]]:
-    """Merge parsed modules (imports first, root last) into one knowledge base."""
+    """Merge parsed modules (imports first, root last) into one knowledge base; every problem's objects
+    begin with the domain's constants."""
     diagnostics: list[Diagnostic] = []
     spaces = {
         kind: _Namespace(what, diagnostics)
         for kind, what in [
             ("types", "type"),
             ("predicates", "predicate"),
+            ("constants", "constant"),
             ("actions", "task word"),
             ("tasks", "task word"),
             ("planners", "planner"),
@@ -217,6 +219,7 @@ def merge(modules: list[ir.Module], root: ir.Module | None, stem: str) -> tuple[
     kinds: dict[type, str] = {
         ir.TypeDecl: "types",
         ir.PredicateDecl: "predicates",
+        ir.Constant: "constants",
         ir.Action: "actions",
         ir.Task: "tasks",
         ir.Planner: "planners",
@@ -240,17 +243,23 @@ def merge(modules: list[ir.Module], root: ir.Module | None, stem: str) -> tuple[
                 kind = kinds[type(declaration)]
                 others = [ns for ns in words if ns is not spaces[kind]] if kind in ("actions", "tasks") else []
                 spaces[kind].add(declaration.name, declaration, others)
+    constants = tuple(c.as_object() for c in spaces["constants"].items.values())
+    problems = {
+        name: problem.model_copy(update={"objects": (*constants, *problem.objects)}) if constants else problem
+        for name, problem in spaces["problems"].items.items()
+    }
     kb = ir.KnowledgeBase(
         domain=domain or ir.Domain(name=identifier(stem)),
         files=tuple(m.path for m in modules),
         types=spaces["types"].items,
         predicates=spaces["predicates"].items,
+        constants=spaces["constants"].items,
         actions=spaces["actions"].items,
         tasks=spaces["tasks"].items,
         managers=tuple(managers),
         planners=spaces["planners"].items,
         robots=spaces["robots"].items,
-        problems=spaces["problems"].items,
+        problems=problems,
         examples=tuple(spaces["examples"].items.values()),
         tests=spaces["tests"].items,
     )

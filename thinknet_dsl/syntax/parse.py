@@ -436,6 +436,12 @@ class _Builder(Transformer):
         doc = "\n".join(p for p in (docs, text.value if text else None) if p)
         return ir.PredicateDecl(name=str(name), params=params or (), doc=doc, span=self._span(name))
 
+    def constant_decl(
+        self, docs: str | None, names: tuple[ir.NameRef, ...], type_: ir.NameRef, text: ir.ConstValue | None
+    ) -> tuple[ir.Constant, ...]:
+        doc = "\n".join(p for p in (docs, text.value if text else None) if p)
+        return tuple(ir.Constant(name=n.name, type=type_, doc=doc, span=n.span) for n in names)
+
     def action_decl(
         self, docs: str | None, name: Token, params: tuple[ir.Param, ...] | None, *body: _Statement
     ) -> ir.Action:
