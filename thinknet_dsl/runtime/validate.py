@@ -163,13 +163,20 @@ class ReplyValidator:
         return {**present, **bound.values}
 
     def _conflicts(self, task: str, values: Mapping[str, Any], child: Child, word: ir.Word) -> list[str]:
-        """How `child` breaks what pattern word `word` binds: to the parent's values or to literals."""
+        """How `child` breaks what pattern word `word` binds: to the parent's values, literals or constants."""
         out = []
         for b in pattern_bindings(self.kb, word):
             wanted = values.get(b.parent) if b.parent is not None else b.literal
             if wanted is None or b.param not in child.parameters or child.parameters[b.param] == wanted:
                 continue
-            origin = f"the parent's `{b.parent}`" if b.parent is not None else "a literal"
+            if b.parent is not None:
+                origin = f"the parent's `{b.parent}`"
+            else:
+                origin = (
+                    f"the constant `{wanted}`"
+                    if isinstance(wanted, str) and wanted in self.kb.constants
+                    else "a literal"
+                )
             out.append(
                 f"`{b.param}` is {quote(child.parameters[b.param])}, but the pattern of `{task}` binds it to {origin}: "
                 f"use {quote(wanted)}"

@@ -6,6 +6,8 @@
 - actions -> `InstantaneousAction`s over their object-typed parameters (the others are the
   LLM's); `not` gives a negative precondition or a delete effect; no `requires` is an action that
   can always run, no `effect` one that changes nothing;
+- constants -> objects of the domain, which actions and methods name and every problem has (the
+  export writes them all as the domain's `:constants`);
 - problems -> objects from `Problem.instances()` (`screw: part[4]` gives `screw_1` ... `screw_4`),
   the initial state and the goals;
 - hierarchical: the tasks and methods of `hierarchy.compile_hierarchy`, and as initial task network
@@ -49,6 +51,7 @@ class Domain:
     """The domain part of a knowledge base in unified-planning objects, shared by all its problems."""
 
     def __init__(self, kb: ir.KnowledgeBase, hierarchical: bool) -> None:
+        from unified_planning.model import Object
         from unified_planning.shortcuts import BoolType, Fluent, InstantaneousAction, Not
 
         self.kb = kb
@@ -65,13 +68,17 @@ class Domain:
             )
             for p in kb.predicates.values()
         }
+        self.constants = {
+            c.name: Object(self.names.claim(c.name, Origin("object", c.name, c.span)), self._type(c.type.name, set()))
+            for c in kb.constants.values()
+        }
         self.actions: dict[str, Any] = {}
         for action in kb.actions.values():
             up_action = InstantaneousAction(
                 self.names.claim(action.name, Origin("action", action.name, action.span)),
                 OrderedDict((p.name, self._param_type(p, action.name)) for p in object_params(action.params)),
             )
-            params = {p.name: p for p in up_action.parameters}
+            params = {**self.constants, **{p.name: p for p in up_action.parameters}}
             for atom in action.requires:
                 fact = self._fact(atom, params, action.name)
                 up_action.add_precondition(Not(fact) if atom.negated else fact)
@@ -128,7 +135,7 @@ class Domain:
             steps = [
                 method.add_subtask(
                     self.tasks.get(step.word) or self.actions[step.word],
-                    *(method.parameter(arg) for arg in step.args),
+                    *(self.constants.get(arg) or method.parameter(arg) for arg in step.args),
                     ident=f"t{index}",
                 )
                 for index, step in enumerate(spec.steps, 1)
@@ -150,9 +157,13 @@ class Domain:
         for fluent in self.fluents.values():
             up_problem.add_fluent(fluent, default_initial_value=False)
         up_problem.add_actions(self.actions.values())
-        if problem is not None:
+        if problem is None:
+            up_problem.add_objects(self.constants.values())
+        else:
             objects = {
-                name: Object(names.claim(name, Origin("object", name, decl.span)), self.types[decl.type.name])
+                name: self.constants[name]
+                if decl.constant
+                else Object(names.claim(name, Origin("object", name, decl.span)), self.types[decl.type.name])
                 for name, decl in problem.instances().items()
             }
             up_problem.add_objects(objects.values())

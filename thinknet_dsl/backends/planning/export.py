@@ -7,7 +7,9 @@ the IR name and `.tnet` span it stands for. The writer names every problem after
 problem files are renamed after their problem (`(define (problem solar_car) ...`). An action
 without `requires` or `effect` is written with `:precondition ()` or `:effect ()`, as the IPC
 domains write it: the writer leaves the field out, which the PDDL grammar allows but Fast
-Downward's translator (no `:effect`) and the `pddl` package (no `:precondition`) refuse.
+Downward's translator (no `:effect`) and the `pddl` package (no `:precondition`) refuse. Every
+`constant` is in the domain's `:constants` (the writer by itself lists only those an action or a
+method names) and in no problem's `:objects`.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import functools
 import json
 import re
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -27,10 +30,21 @@ from thinknet_dsl.model import ir
 
 @functools.cache
 def _writer_class() -> type:
-    """unified-planning's `PDDLWriter`, writing `:precondition ()` and `:effect ()` for an action without them."""
+    """unified-planning's `PDDLWriter`, writing `:precondition ()` and `:effect ()` for an action without them
+    and the given constants in the domain's `:constants` even where no action or method names them."""
     from unified_planning.io import PDDLWriter
 
     class Writer(PDDLWriter):
+        def __init__(self, problem: Any, constants: Iterable[Any] = ()) -> None:
+            super().__init__(problem)
+            self.constants = tuple(constants)
+
+        def _populate_domain_objects(self, obe: Any) -> None:
+            """The objects the domain names, and every declared constant: all are `:constants`."""
+            super()._populate_domain_objects(obe)
+            for constant in self.constants:
+                self.domain_objects.setdefault(constant.type, set()).add(constant)
+
         def _write_untimed_preconditions(self, item: Any, converter: Any, out: Any) -> None:
             super()._write_untimed_preconditions(item, converter, out)
             if not item.preconditions:
@@ -92,11 +106,12 @@ def export(
     written = [domain_file]
     problems: dict[str, dict] = {}
     first = next(iter(plannings.values()), None) or domain.problem(None)
-    first_writer = writer_class(first.problem)
+    constants = domain.constants.values()
+    first_writer = writer_class(first.problem, constants)
     domain_text = first_writer.get_domain()
     write_file(domain_file, domain_text)
     for name, planning in plannings.items():
-        writer = first_writer if planning is first else writer_class(planning.problem)
+        writer = first_writer if planning is first else writer_class(planning.problem, constants)
         path = out / f"{name}.problem.{ext}"
         text = _PROBLEM_HEADER.sub(f"(define (problem {name.lower()})", writer.get_problem(), count=1)
         write_file(path, text)

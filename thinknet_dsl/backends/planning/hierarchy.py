@@ -42,7 +42,8 @@ class Var:
 
 @dataclass(frozen=True)
 class Step:
-    """One subtask of a method: an action, a task or an auxiliary task over method parameters."""
+    """One subtask of a method: an action, a task or an auxiliary task over method parameters and
+    domain constants (by name)."""
 
     word: str
     args: tuple[str, ...]
@@ -182,7 +183,7 @@ class _TaskCompiler:
             value = binding.values.get(param.name)
             if value is None or (isinstance(value, ir.ObjectValue) and value.name == ir.UNBOUND):
                 args.append(self._free(scope, param))
-            elif isinstance(value, ir.ObjectValue) and value.name in scope:
+            elif isinstance(value, ir.ObjectValue) and (value.name in scope or value.name in self.kb.constants):
                 args.append(value.name)
             else:
                 raise BackendError(
@@ -191,10 +192,9 @@ class _TaskCompiler:
                 )
         return Step(word.name, tuple(args), item.span)
 
-    @staticmethod
-    def _free(scope: dict[str, Var], param: ir.Param) -> str:
+    def _free(self, scope: dict[str, Var], param: ir.Param) -> str:
         name, index = param.name, 1
-        while name in scope:
+        while name in scope or name in self.kb.constants:
             index += 1
             name = f"{param.name}_{index}"
         scope[name] = Var(name, param.type.name)
