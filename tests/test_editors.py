@@ -43,6 +43,7 @@ import "other.tnet"
 /// Types named like keywords that stand elsewhere.
 type model, input : thing "names that are keywords elsewhere"
 predicate ready(plan: thing)
+constant spare, task_a: thing "constants, one named like a keyword"
 
 task Plan(plan: text "a parameter called plan", goal: bool = false "a flag", rate: float = -1.5e-3) {
   subtasks Step "one \\"step\\" \\u00e9", Other
@@ -103,7 +104,7 @@ _NAME_ROLES = {
     **dict.fromkeys(_TASK_WORD_PLACES, "task word"),
     **dict.fromkeys(["predicate_decl", "atom"], "predicate"),
     **dict.fromkeys(["param", "clarify_stmt", "keyword_arg", "input_stmt/property"], "parameter"),
-    **dict.fromkeys(["type_decl/ref", "type_decl/list", "type_ref", "object_decl/ref"], "type"),
+    **dict.fromkeys(["type_decl/ref", "type_decl/list", "type_ref", "object_decl/ref", "constant_decl/ref"], "type"),
 }
 _TOKEN_ROLES = {
     "STRING": "string",

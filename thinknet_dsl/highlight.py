@@ -3,7 +3,8 @@
 Keywords are reserved only where the grammar expects them, so the lexer keeps one state per kind
 of block (a task body, an action body, a problem's objects, ...) and reads names by their place:
 task words are `Name.Function`, predicates `Name.Attribute`, parameters `Name.Variable`, types
-`Name.Class`, robots and planners `Name.Entity`, problems, examples and tests `Name.Label`.
+`Name.Class`, constants `Name.Constant`, robots and planners `Name.Entity`, problems, examples and
+tests `Name.Label`.
 """
 
 from __future__ import annotations
@@ -93,6 +94,7 @@ class TnetLexer(RegexLexer):
             (r"import\b", Keyword.Namespace),
             (r"type\b", Keyword.Declaration, "type-names"),
             (rf"(predicate)(\s+)({_ID})", bygroups(Keyword.Declaration, Whitespace, Name.Attribute)),
+            (r"constant\b", Keyword.Declaration, "constant-names"),
             (rf"(task)(\s+)({_ID})", bygroups(Keyword.Declaration, Whitespace, Name.Function), "task-head"),
             (rf"(action)(\s+)({_ID})", bygroups(Keyword.Declaration, Whitespace, Name.Function), "action-head"),
             (r"manager\b", Keyword.Declaration, "manager-head"),
@@ -108,6 +110,14 @@ class TnetLexer(RegexLexer):
             include("strings"),
             (_ID, Name.Class),
             (r"[,:]", Punctuation),
+            default("#pop"),
+        ],
+        "constant-names": [
+            include("line-blank"),
+            include("strings"),
+            (rf"(:)(\s*)({_ID})", bygroups(Punctuation, Whitespace, Name.Class)),
+            (_ID, Name.Constant),
+            (r",", Punctuation),
             default("#pop"),
         ],
         "parameters": [

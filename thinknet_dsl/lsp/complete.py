@@ -185,7 +185,8 @@ def _objects(symbols: SymbolIndex, problem: str | None) -> list[Candidate]:
     if problem is None:
         return []
     declared = symbols.declared("object", problem_scope(problem))
-    return [Candidate(name, "object", signature(n), getattr(n, "description", "")) for name, n in declared.items()]
+    objects = [Candidate(name, "object", signature(n), getattr(n, "description", "")) for name, n in declared.items()]
+    return objects + _named(symbols, "constant")
 
 
 def _word_list(symbols: SymbolIndex, names: list[str]) -> list[Candidate]:
@@ -208,7 +209,7 @@ def _call_arguments(symbols: SymbolIndex, place: _Place, values: list[Candidate]
 
 def _in_task(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
     previous = place.previous[1]
-    params = _plain([*place.params, ir.UNBOUND], "param")
+    params = _plain([*place.params, ir.UNBOUND], "param") + _named(symbols, "constant")
     if place.statement == "subtasks" and place.call is None and previous in ("subtasks", ","):
         return _named(symbols, "word")
     if place.statement == "sequence":
@@ -222,7 +223,8 @@ def _in_task(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
 
 def _in_action(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
     if place.call:
-        return _plain(place.params, "param") if place.statement in ("requires", "effect", "skill") else []
+        values = _plain(place.params, "param") + _named(symbols, "constant")
+        return values if place.statement in ("requires", "effect", "skill") else []
     if place.statement in ("requires", "effect") and place.previous[1] in (place.statement, ",", "not"):
         return _named(symbols, "predicate")
     return []
@@ -230,7 +232,7 @@ def _in_action(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
 
 def _in_problem(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
     previous = place.previous[1]
-    objects = _plain(place.objects, "object")
+    objects = _plain(place.objects, "object") + _named(symbols, "constant")
     if place.statement == "objects" and place.braces == 2 and previous == ":":
         return _types(symbols, builtins=False)
     if place.statement in ("init", "goal") and place.braces == 2:

@@ -26,6 +26,8 @@ def signature(node: ir.Node) -> str:
         return f"{keyword} {node.name}{params}"
     if isinstance(node, ir.Param):
         return _param(node)
+    if isinstance(node, ir.Constant):
+        return f"constant {node.name}: {node.type.name}"
     if isinstance(node, ir.TypeDecl):
         return f"type {node.name}" + (f" : {node.parent.name}" if node.parent else "")
     if isinstance(node, ir.ObjectDecl):

@@ -3,7 +3,9 @@ completion share.
 
 `index_module` lists the occurrences of one parsed file; a `SymbolIndex` joins the indexes of a
 root file and its imports and, as `merge` does, lets the first declaration of a name win. A symbol's
-identity is its kind, its name and, for parameters and objects, the declaration they belong to.
+identity is its kind, its name and, for parameters and objects, the declaration they belong to. A
+name used as a parameter or an object that its owner does not declare is a domain constant's use
+when a constant of that name is declared in any of the files (the joined index resolves it so).
 """
 
 from __future__ import annotations
@@ -15,7 +17,9 @@ from typing import Literal
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.patterns import walk
 
-Kind = Literal["word", "type", "predicate", "param", "object", "problem", "planner", "robot", "example", "test"]
+Kind = Literal[
+    "word", "type", "predicate", "constant", "param", "object", "problem", "planner", "robot", "example", "test"
+]
 
 
 @dataclass(frozen=True)
@@ -144,6 +148,10 @@ class _Indexer:
         self.declare(Symbol("predicate", decl.name), decl)
         self.params(decl.params, f"predicate {decl.name}")
 
+    def _constant(self, decl: ir.Constant) -> None:
+        self.declare(Symbol("constant", decl.name), decl)
+        self.use(Symbol("type", decl.type.name), decl.type.span)
+
     def _action(self, decl: ir.Action) -> None:
         scope = word_scope(decl.name)
         self.declare(Symbol("word", decl.name), decl)
@@ -219,12 +227,26 @@ class SymbolIndex:
 
     def __init__(self, modules: list[ir.Module], indexes: list[ModuleIndex]) -> None:
         self.modules = {m.path: m for m in modules}
-        self.indexes = {i.path: i for i in indexes}
         self.definitions: dict[Symbol, tuple[Occurrence, ir.Node]] = {}
         for index in indexes:
             for occurrence in index.occurrences:
                 if occurrence.definition and occurrence.symbol not in self.definitions:
                     self.definitions[occurrence.symbol] = (occurrence, index.nodes[occurrence.symbol])
+        self.indexes = {i.path: self._constants_resolved(i) for i in indexes}
+
+    def _constants_resolved(self, index: ModuleIndex) -> ModuleIndex:
+        """`index` with each undeclared parameter or object that names a constant made the constant's use."""
+        constants = {s.name for s in self.definitions if s.kind == "constant"}
+        if not constants:
+            return index
+
+        def resolved(occurrence: Occurrence) -> Occurrence:
+            symbol = occurrence.symbol
+            if symbol.kind in ("param", "object") and symbol.name in constants and symbol not in self.definitions:
+                return Occurrence(Symbol("constant", symbol.name), occurrence.span)
+            return occurrence
+
+        return ModuleIndex(index.path, [resolved(o) for o in index.occurrences], index.nodes)
 
     def at(self, path: str, line: int, column: int) -> Occurrence | None:
         index = self.indexes.get(path)

@@ -46,7 +46,7 @@ from thinknet_dsl.syntax.load import display_path
 logger = logging.getLogger(__name__)
 T = TypeVar("T")
 
-RENAMEABLE = ("word", "type", "predicate")
+RENAMEABLE = ("word", "type", "predicate", "constant")
 #: How long the message stream must be quiet before a check starts (seconds).
 SETTLE = 0.002
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -63,6 +63,7 @@ _COMPLETION_KIND = {
     "predicate": lsp.CompletionItemKind.Interface,
     "param": lsp.CompletionItemKind.Variable,
     "object": lsp.CompletionItemKind.Value,
+    "constant": lsp.CompletionItemKind.Constant,
     "problem": lsp.CompletionItemKind.Struct,
     "keyword": lsp.CompletionItemKind.Keyword,
 }
@@ -71,6 +72,7 @@ _SYMBOL_KIND: dict[type, lsp.SymbolKind] = {
     ir.Import: lsp.SymbolKind.File,
     ir.TypeDecl: lsp.SymbolKind.Class,
     ir.PredicateDecl: lsp.SymbolKind.Interface,
+    ir.Constant: lsp.SymbolKind.Constant,
     ir.Action: lsp.SymbolKind.Function,
     ir.Task: lsp.SymbolKind.Method,
     ir.Manager: lsp.SymbolKind.Namespace,
@@ -336,7 +338,9 @@ def _symbol(server: TnetServer, node: ir.Node, lines: list[str], starts: list[in
         kind=_SYMBOL_KIND[type(node)],
         range=whole,
         selection_range=selection,
-        detail=signature(node) if isinstance(node, (ir.Action, ir.Task, ir.PredicateDecl, ir.TypeDecl)) else None,
+        detail=signature(node)
+        if isinstance(node, (ir.Action, ir.Task, ir.PredicateDecl, ir.TypeDecl, ir.Constant))
+        else None,
         children=[
             lsp.DocumentSymbol(
                 name=child.name,
@@ -428,7 +432,7 @@ def create_server() -> TnetServer:
         symbols, occurrence = server.occurrence(params.text_document.uri, params.position)
         declared = symbols.definition(occurrence.symbol) if occurrence else None
         if occurrence is None or declared is None or occurrence.symbol.kind not in RENAMEABLE:
-            raise JsonRpcInvalidParams("only a declared task word, type or predicate can be renamed here")
+            raise JsonRpcInvalidParams("only a declared task word, type, predicate or constant can be renamed here")
         new = params.new_name
         if not _NAME.fullmatch(new):
             raise JsonRpcInvalidParams(f"`{new}` is not a name: use letters, digits and `_`, not first a digit")

@@ -10,7 +10,7 @@ set cpo&vim
 
 " Keywords are reserved only where the grammar expects them: declarations at the top level,
 " statements inside `{ ... }`, and none inside `( ... )`.
-syn keyword tnetDeclaration domain import type predicate action task manager planner robot problem example test
+syn keyword tnetDeclaration domain import type predicate constant action task manager planner robot problem example test
 syn keyword tnetStatement contained subtasks sequence until rule clarify requires effect skill
 syn keyword tnetStatement contained tasks model template can limit describe objects init goal task aka
 syn keyword tnetStatement contained input output problem replay assert check
@@ -36,6 +36,7 @@ syn match tnetBuiltinType /\%(:\s*\|\<list\s*\[\s*\)\@<=\<\%(text\|int\|float\|b
 syn match tnetCall /\<\h\w*\ze\s*(/
 syn match tnetSkill /\%(\<\h\w*\.\)\+\h\w*/
 syn match tnetPredicate /\%(\<predicate\s\+\)\@<=\h\w*/
+syn match tnetConstant /\%(\<constant\s\+\%(\h\w*\s*,\s*\)*\)\@<=\h\w*/
 syn match tnetTaskWord /\<\u\w*\>/
 syn match tnetTaskWord /\%(\<\%(task\|action\)\s\+\)\@<=\h\w*/
 
@@ -76,6 +77,7 @@ hi def link tnetBuiltinType Type
 hi def link tnetCall Function
 hi def link tnetSkill Function
 hi def link tnetPredicate Function
+hi def link tnetConstant Constant
 hi def link tnetTaskWord Function
 hi def link tnetEscapeError Error
 hi def link tnetEscape SpecialChar
