@@ -332,6 +332,46 @@ async def test_rename_a_task_word_in_every_file(client: LanguageClient, docs: Do
         await client.text_document_rename_async(lsp.RenameParams(where.text_document, where.position, "Drop"))
 
 
+PAINT = """\
+type thing
+type colour
+
+/// The red paint.
+constant red: colour
+predicate painted(t: thing, c: colour)
+
+/// Paint a thing red.
+action PaintRed(t: thing "what to paint") {
+  effect painted(t, red)
+}
+
+problem one {
+  objects {
+    x: thing
+  }
+  goal {
+    painted(x, red)
+  }
+}
+"""
+
+
+async def test_a_constant_hovers_goes_to_its_declaration_and_renames(client: LanguageClient, docs: Documents) -> None:
+    assert [d.code for d in await docs.open("paint.tnet", PAINT)] == ["TN307"]  # no manager: a warning only
+    here = doc(client, docs, "paint.tnet")
+    hover = await client.text_document_hover_async(lsp.HoverParams(here, at(PAINT, "red)\n}", 1)))
+    assert "constant red: colour" in hover.contents.value and "The red paint." in hover.contents.value
+    found = await client.text_document_definition_async(lsp.DefinitionParams(here, at(PAINT, "red)\n  }")))
+    assert found.range.start == at(PAINT, "red: colour")
+    where = at(PAINT, "red)\n}")
+    assert await client.text_document_prepare_rename_async(lsp.PrepareRenameParams(here, where)) == lsp.Range(
+        where, at(PAINT, "red)\n}", 3)
+    )
+    edit = await client.text_document_rename_async(lsp.RenameParams(here, where, "crimson"))
+    starts = sorted((e.range.start.line, e.range.start.character) for e in edit.changes[docs.uri("paint.tnet")])
+    assert starts == sorted((p.line, p.character) for p in (at(PAINT, "red:"), where, at(PAINT, "red)\n  }")))
+
+
 async def test_a_change_in_an_open_import_rechecks_its_importer(docs: Documents) -> None:
     await docs.open("main.tnet", MAIN)
     since = len(docs.published.log)
