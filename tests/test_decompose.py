@@ -164,7 +164,7 @@ def test_an_alias_unifies_with_its_object(toy: ir.KnowledgeBase) -> None:
     plan = steps("Take:box_1 Drop:box_1,far Take:box_2 Drop:box_2,away")
     tree = explain_sequence(ProblemContext(toy, toy.problems["anywhere"]), "Job", plan)
     assert tree is None  # `anywhere` gives `away` no alias
-    problem = tidy(toy).model_copy(update={"start": None})
+    problem = tidy(toy).model_copy(update={"tasks": ()})
     tree = explain_sequence(ProblemContext(toy, problem), "Job", plan)
     assert tree is not None and tree.parameters == {"p": "away"}
 

@@ -742,7 +742,7 @@ def test_random_lists_stay_within_100_columns(entries: list[tuple[str, str | Non
     problem = ir.Problem(
         name="p",
         goal=atoms,
-        start=ir.Call(name="T", args=tuple(ir.Arg(name=f"x{n}", value=ir.ObjectValue(name=f"o{n}")) for n in names)),
+        tasks=(ir.Call(name="T", args=tuple(ir.Arg(name=f"x{n}", value=ir.ObjectValue(name=f"o{n}")) for n in names)),),
     )
     text = assert_round_trip(ir.Module(path="<string>", declarations=(task, action, robot, problem)))
     for line in text.splitlines():

@@ -212,8 +212,8 @@ def test_problem() -> None:
     assert screw.count == 4
     assert list(problem.instances())[-4:] == ["screw_1", "screw_2", "screw_3", "screw_4"]
     assert problem.init[1].args[0].name == "screw_2"
-    assert problem.start.name == "LOAD"
-    assert [(a.name, a.value.value) for a in problem.start.args] == [("object", "a lamp"), ("count", 3)]
+    assert problem.tasks[0].name == "LOAD"
+    assert [(a.name, a.value.value) for a in problem.tasks[0].args] == [("object", "a lamp"), ("count", 3)]
 
 
 def test_example_and_test() -> None:

@@ -151,7 +151,7 @@ def test_aries_plans_decompose_the_top_task(kbs: dict, kb_name: str, problem: st
     assert plan["planner"] == "aries"
     assert_reaches_goal(kb, problem, plan)
     tree = plan["tree"]
-    top = kb.problems[problem].start.name
+    top = kb.problems[problem].tasks[0].name
     assert tree["task"] == top
     assert_valid_tree(kb, tree)
     assert leaves(tree) == plan["subtask_sequence"]

@@ -284,10 +284,9 @@ class Context:
                 if callee := self.words.get(word.call.name):
                     sites.append(_call_site(word.call, callee, scope, owner, False))
         for problem in self.kb.problems.values():
-            if problem.start and (callee := self.words.get(problem.start.name)):
-                sites.append(
-                    _call_site(problem.start, callee, object_scope(problem), f"problem `{problem.name}`", True)
-                )
+            for call in problem.tasks:
+                if callee := self.words.get(call.name):
+                    sites.append(_call_site(call, callee, object_scope(problem), f"problem `{problem.name}`", True))
         return sites
 
     @cached_property
@@ -305,8 +304,7 @@ class Context:
         for robot in kb.robots.values():
             refs += [WordRef(r.name, r.span, f"robot `{robot.name}`", "action") for r in robot.can]
         for problem in kb.problems.values():
-            if problem.start:
-                refs.append(WordRef(problem.start.name, problem.start.span, f"problem `{problem.name}`", "task"))
+            refs += [WordRef(c.name, c.span, f"problem `{problem.name}`", "task") for c in problem.tasks]
         for example in kb.examples:
             refs.append(WordRef(example.task.name, example.task.span, f"example `{example.name}`", "task"))
         return refs

@@ -314,15 +314,17 @@ _TEXTS: dict[str, str] = {
     "TN706": """
         ## What it does
         Reports a tree node whose children's words fit none of its task's `sequence` patterns
-        (saying where they stop fitting and what was expected), an action with children, and a
-        task without children whose patterns do not allow the empty sequence.
+        (saying where they stop fitting and what was expected), an action with children, a
+        task without children whose patterns do not allow the empty sequence, and, for a problem
+        of several `task` lines, roots that do not spell its lines word by word, in order.
     """,
     "TN707": """
         ## What it does
         For a plan without a tree, parses the flat sequence with the knowledge base as a grammar
         (tasks as nonterminals, their patterns as productions, actions as terminals, object
         parameters unified along the tree) and reports the first step no decomposition of the
-        top task can continue with, and which actions, in which tasks, could come there.
+        top task (or of a problem's several `task` lines, in order) can continue with, and which
+        actions, in which tasks, could come there.
 
         ## Why is this bad?
         The plan may run, but no planner following the task hierarchy would produce it.
@@ -340,8 +342,8 @@ _TEXTS: dict[str, str] = {
         ## What it does
         Reports a tree node whose argument differs from the value its parent's pattern binds it
         to: under `sequence IdentifyPart(part) PickPart(part)`, the child `PickPart`'s `part`
-        must be its parent's `part`. A root that is the problem's `task` line must carry its
-        object arguments.
+        must be its parent's `part`. A root that is one of the problem's `task` lines (the
+        one root of one line, the i-th root of several) must carry its object arguments.
     """,
     "TN710": """
         ## What it does

@@ -184,8 +184,8 @@ class _Indexer:
             self.declare(Symbol("object", obj.name, scope), obj)
             self.use(Symbol("type", obj.type.name), obj.type.span)
         self.atoms((*decl.init, *decl.goal), scope)
-        if decl.start is not None:
-            self.call(decl.start, scope)
+        for call in decl.tasks:
+            self.call(call, scope)
 
     def _example(self, decl: ir.Example) -> None:
         self.declare(Symbol("example", decl.name), decl)

@@ -260,7 +260,8 @@ class Problem(Node):
     objects: tuple[ObjectDecl, ...] = ()
     init: tuple[Atom, ...] = ()
     goal: tuple[Atom, ...] = ()
-    start: Call | None = None
+    tasks: tuple[Call, ...] = ()
+    """The initial task network: the `task` lines, in order (none: the first manager task)."""
 
     def instances(self) -> dict[str, ObjectDecl]:
         """Every distinct object by name; `screw: part[4]` gives `screw_1` ... `screw_4`."""

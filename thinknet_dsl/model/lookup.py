@@ -42,16 +42,33 @@ def find_problem(kb: ir.KnowledgeBase, name: str | None) -> ir.Problem | None:
     return None if name is None else _lookup("problem", name, kb.problems)
 
 
+def initial_tasks(kb: ir.KnowledgeBase, problem: ir.Problem) -> tuple[ir.Call, ...]:
+    """The problem's initial task network, in order: its `task` lines, else the first manager task
+    (without arguments), else none."""
+    if problem.tasks:
+        return problem.tasks
+    return next(((ir.Call(name=name),) for name in kb.manager_tasks if name in kb.tasks), ())
+
+
 def default_top(kb: ir.KnowledgeBase, problem: ir.Problem) -> str | None:
-    """The task a problem's plan decomposes: its `task` line's, else the first manager task."""
-    if problem.start is not None:
-        return problem.start.name
-    return next((name for name in kb.manager_tasks if name in kb.tasks), None)
+    """The one task a problem's plan decomposes: its one `task` line's, else the first manager task;
+    None for a network of several tasks (see `initial_tasks`) or none."""
+    network = initial_tasks(kb, problem)
+    return network[0].name if len(network) == 1 else None
+
+
+def call_values(kb: ir.KnowledgeBase, call: ir.Call) -> dict[str, ir.LiteralValue]:
+    """The arguments a problem's `task` line `call` gives its word's parameters (none for an undeclared word)."""
+    word = kb.task_word(call.name)
+    if word is None:
+        return {}
+    binding = bind_arguments(call.name, word.params, call.args)
+    return {name: plain_value(value) for name, value in binding.values.items()}
 
 
 def start_values(kb: ir.KnowledgeBase, problem: ir.Problem, task: str) -> dict[str, ir.LiteralValue]:
-    """The arguments the problem's `task` line gives `task` (none if the line calls another word)."""
-    start, word = problem.start, kb.task_word(task)
-    if start is None or word is None or start.name != task:
+    """The arguments the problem's one `task` line gives `task` (none if the line calls another word,
+    or the problem has several)."""
+    if len(problem.tasks) != 1 or problem.tasks[0].name != task:
         return {}
-    return {name: plain_value(value) for name, value in bind_arguments(task, word.params, start.args).values.items()}
+    return call_values(kb, problem.tasks[0])

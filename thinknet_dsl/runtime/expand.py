@@ -1,5 +1,8 @@
-"""The engine: the Manager turns the problem's start task into the first sequence, then every task
-node is expanded by the LLM, level by level, each reply checked and repaired as it comes in.
+"""The engine: each task of the problem's initial network (its `task` lines, in order, else the
+first manager task) is a root of the run's forest, and every task node is expanded by the LLM, level
+by level, each reply checked and repaired as it comes in. A root is expanded by whoever owns its
+word, as any node is: the Manager for a manager task (it turns the task into the first sequence),
+else the planner of the word's group; with several roots the Manager expands each of its own.
 
 Sibling nodes are independent and expanded concurrently, and a node's children are asked for as
 soon as its own reply is accepted, without waiting for the rest of its level: wall time grows
@@ -24,7 +27,7 @@ from pathlib import Path
 from thinknet_dsl.backends.grammars import ReplyGrammars
 from thinknet_dsl.llm.base import LLM, LLMError, Message, Reply, Request, request_key
 from thinknet_dsl.llm.parse import ReplyParseError, parse_reply
-from thinknet_dsl.model.lookup import default_top, start_values
+from thinknet_dsl.model.lookup import call_values, initial_tasks
 from thinknet_dsl.runtime.feedback import feedback_prompt, repair_prompt
 from thinknet_dsl.runtime.remarks import Remark
 from thinknet_dsl.runtime.tree import Exchange, Failure, Run, RunFileError, TaskNode, child_path, kb_hash
@@ -60,13 +63,14 @@ Progress = Callable[[Run, Status], None]
 
 
 def start_run(context: ProblemContext, llm: str) -> Run:
-    """A new run for the problem: one pending root, the problem's `task` line (else the first manager task)."""
+    """A new run for the problem: one root per task of its initial network (its `task` lines in
+    order, else the first manager task), each pending."""
     kb, problem = context.kb, context.problem
-    top = default_top(kb, problem)
-    if top is None:
+    network = initial_tasks(kb, problem)
+    if not network:
         raise RunFileError(f"problem `{problem.name}` has no `task` line and the knowledge base no manager task")
-    root = TaskNode(task=top, parameters=start_values(kb, problem, top))
-    return Run(kb_hash=kb_hash(kb), problem=problem.name, llm=llm, tree=[root])
+    roots = [TaskNode(task=call.name, parameters=call_values(kb, call)) for call in network]
+    return Run(kb_hash=kb_hash(kb), problem=problem.name, llm=llm, tree=roots)
 
 
 def _messages(request: Request) -> list[dict[str, str]]:

@@ -1,7 +1,8 @@
 """The `offline` backend: not an LLM, a symbolic stand-in that needs no model.
 
 It solves the problem flat with Fast Downward, parses that plan against the hierarchy
-(`explain_sequence`; if it has none, the hierarchical planner's plan instead) and answers the
+(`decompose`, of the problem's one task or its several `task` lines; if it has none, the
+hierarchical planner's plan instead) and answers the
 prompt of each task node with the children of the matching node of that decomposition, in the
 paper's output format, so the whole pipeline (validation included) runs unchanged. A node is
 matched by its prompt, that is by its task word and parameter values; identical prompts are
@@ -22,7 +23,7 @@ from thinknet_dsl.backends.planning.solve import PlanningError, solve
 from thinknet_dsl.llm.base import LLMConfigError, LLMError, Reply, Request, Usage, excerpt
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.patterns import compile_patterns
-from thinknet_dsl.verify.decompose import explain_sequence
+from thinknet_dsl.verify.decompose import decompose
 from thinknet_dsl.verify.grammar import pattern_bindings
 from thinknet_dsl.verify.plan import Node, Step, show_call
 from thinknet_dsl.verify.problem import ProblemContext
@@ -40,10 +41,10 @@ def _filler(param: ir.Param, word: str, objects: dict[str, Any], place: str) -> 
     return _FILLERS.get(param.type.name)
 
 
-def _decomposition(context: ProblemContext) -> Node:
-    """A decomposition of the problem's task reaching its goal: Fast Downward's flat plan parsed
-    against the hierarchy, else the hierarchical planner's plan (a flat plan may order steps in a
-    way no decomposition allows)."""
+def _decomposition(context: ProblemContext) -> tuple[Node, ...]:
+    """A decomposition of the problem's initial tasks (one root each) reaching its goal: Fast
+    Downward's flat plan parsed against the hierarchy, else the hierarchical planner's plan (a flat
+    plan may order steps in a way no decomposition allows)."""
     kb, problem = context.kb, context.problem
     if not problem.goal:
         raise LLMConfigError(f"offline: problem `{problem.name}` has no goal, so there is nothing to plan towards")
@@ -55,9 +56,9 @@ def _decomposition(context: ProblemContext) -> Node:
             reasons.append(f"{planner}: {error}")
             continue
         steps = [Step(s["action"], s["parameters"]) for s in plan["subtask_sequence"]]
-        tree = explain_sequence(context, None, steps)
-        if tree is not None:
-            return tree
+        roots = decompose(context, None, steps).roots
+        if roots is not None:
+            return roots
         reasons.append(f"{planner}: its plan has no decomposition in the task hierarchy")
     raise LLMConfigError(f"offline: no decomposition found for `{problem.name}`: {'; '.join(reasons)}")
 
@@ -68,11 +69,11 @@ class Offline:
     name = NAME
 
     def __init__(self, context: ProblemContext, *, templates: Path | None = None) -> None:
-        tree = _decomposition(context)
+        roots = _decomposition(context)
         self.kb = context.kb
         self.prompts = context.prompts(templates)
         self._answers: dict[str, list[str]] = {}
-        self._index(tree)
+        self._index(roots)
 
     def __repr__(self) -> str:
         return f"Offline({sum(map(len, self._answers.values()))} answers)"
@@ -97,16 +98,17 @@ class Offline:
                 values[param.name] = _filler(param, child.task, objects, place)
         return values
 
-    def _index(self, tree: Node) -> None:
-        """Record the answer to the prompt of each task node of `tree`, in pre-order (without
-        recursion: a decomposition of a long plan may be as deep as the plan is long)."""
-        stack = [(tree, dict(tree.parameters), Trail(tree.task))]
+    def _index(self, roots: tuple[Node, ...]) -> None:
+        """Record the answer to the prompt of each task node of the forest `roots`, in pre-order
+        (without recursion: a decomposition of a long plan may be as deep as the plan is long)."""
+        named = [(root, f"{i}:{root.task}" if len(roots) > 1 else root.task) for i, root in enumerate(roots, 1)]
+        stack = [(root, dict(root.parameters), Trail(name)) for root, name in reversed(named)]
         while stack:
             node, values, place = stack.pop()
             if node.task not in self.kb.tasks:
                 continue
             match = compile_patterns(self.kb.tasks[node.task].sequences).match([c.task for c in node.children])
-            assert match is not None, "explain_sequence returns trees that fit the patterns"
+            assert match is not None, "decompose returns trees that fit the patterns"
             kids = []
             for i, (child, word) in enumerate(zip(node.children, match.words, strict=True), 1):
                 trail = place.child(f"/{i}")

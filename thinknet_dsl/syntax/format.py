@@ -544,8 +544,7 @@ def _problem(decl: ir.Problem, spell: _Spell) -> str:
         statements.append(("init", _block(_filled(_atoms(decl.init, spell), INDENT * 2))))
     if decl.goal:
         statements.append(("goal", _block(_filled(_atoms(decl.goal, spell), INDENT * 2))))
-    if decl.start:
-        statements.append(("task", _block_call(decl.start, spell, INDENT, "task ")[len(INDENT + "task ") :]))
+    statements += [("task", _block_call(call, spell, INDENT, "task ")[len(INDENT + "task ") :]) for call in decl.tasks]
     return _body(f"problem {decl.name}", _leading(decl.doc), statements, align=False)
 
 

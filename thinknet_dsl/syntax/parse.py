@@ -544,7 +544,6 @@ class _Builder(Transformer):
         allowed = {"doc", "describe", "objects", "init", "goal", "task", "empty"}
         found = self._once(body, allowed, "a problem")
         objects = [o for s in self._all(body, "objects") for group in s.value for o in group]
-        start = found.get("task")
         describe = found.get("describe")
         return ir.Problem(
             name=str(name),
@@ -553,7 +552,7 @@ class _Builder(Transformer):
             objects=tuple(objects),
             init=tuple(a for s in self._all(body, "init") for a in s.value),
             goal=tuple(a for s in self._all(body, "goal") for a in s.value),
-            start=start.value if start else None,
+            tasks=tuple(s.value for s in self._all(body, "task")),
             span=self._span(name),
         )
 
@@ -595,7 +594,7 @@ class _Builder(Transformer):
 
 
 _REPEATABLE = {"doc", "requires", "effect", "subtasks", "sequence", "rule", "clarify", "tasks", "can", "limit"}
-_REPEATABLE |= {"objects", "init", "goal", "expect", "empty"}
+_REPEATABLE |= {"objects", "init", "goal", "task", "expect", "empty"}
 
 #: The codes of a declaration that failed to parse (and so is left out of the module).
 PARSE_FAILURES = frozenset({"TN101", "TN102", "TN103", "TN107", "TN108", "TN109", "TN110", "TN111"})

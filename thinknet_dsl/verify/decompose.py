@@ -29,8 +29,8 @@ from dataclasses import dataclass, replace
 
 from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.model import ir
-from thinknet_dsl.model.calls import PatternBinding, pattern_bindings
-from thinknet_dsl.model.lookup import default_top, start_values
+from thinknet_dsl.model.calls import PatternBinding, bind_arguments, pattern_bindings
+from thinknet_dsl.model.lookup import call_values, default_top, start_values
 from thinknet_dsl.verify.findings import Finding, Where
 from thinknet_dsl.verify.grammar import DecompositionLimit, Env, Grammar, Move, Table
 from thinknet_dsl.verify.objects import Bound, Objects, bind_call
@@ -155,16 +155,29 @@ class _TreeChecker:
                 help = f"use {quote(wanted)}, or write `_` in the pattern to let the planner choose"
                 self.findings.append(node_where(child_path).finding("TN709", message, pattern_word.span, help))
 
-    def root(self, node: Node, path: str, bound: Bound) -> None:
-        """A root that is the problem's own `task` line must carry its object arguments."""
+    def root(self, node: Node, path: str, bound: Bound, call: ir.Call) -> None:
+        """A root that is the problem's `task` line `call` must carry its object arguments."""
         problem = self.objects.problem
-        given = start_values(self.grammar.kb, problem, node.task)
+        given = call_values(self.grammar.kb, call) if call.name == node.task else {}
         for name in self.grammar.slots(node.task):
             if name in given and name in bound.values and not _same(given[name], bound.values[name]):
                 wanted, value = quote(given[name]), quote(bound.values[name])
                 message = f"`{name}` is {value}, but the `task` line of problem `{problem.name}` gives {wanted}"
-                assert problem.start is not None
-                self.findings.append(node_where(path).finding("TN709", message, problem.start.span, f"use {wanted}"))
+                self.findings.append(node_where(path).finding("TN709", message, call.span, f"use {wanted}"))
+
+    def network(self, roots: Sequence[Node]) -> bool:
+        """Whether the roots spell the problem's `task` lines, word by word; a finding if not."""
+        problem = self.objects.problem
+        wanted, given = [c.name for c in problem.tasks], [root.task for root in roots]
+        if wanted == given:
+            return True
+        message = (
+            f"the roots are {', '.join(f'`{g}`' for g in given) or 'none'}, but the `task` lines of problem "
+            f"`{problem.name}` are {', '.join(f'`{w}`' for w in wanted)}"
+        )
+        help = "a plan's tree has one root per `task` line of the problem, in order"
+        self.findings.append(Where("the tree").finding("TN706", message, problem.span, help))
+        return False
 
 
 def _align(table: Table, names: Sequence[str], allowed: Callable[[int, int], bool]) -> bool:
@@ -208,9 +221,12 @@ def check_tree(
     kids: dict[int, list[tuple[str, Bound]]] = {}
     for index, (_, path, parent) in enumerate(nodes):
         kids.setdefault(parent, []).append((path, bound[index]))
-    for index, (node, path, parent) in enumerate(nodes):
-        if parent < 0 and len(roots) == 1 and not forest:
-            checker.root(node, path, bound[index])
+    tasks = context.problem.tasks
+    if (len(tasks) > 1 and checker.network(roots)) or (len(tasks) == len(roots) == 1 and not forest):
+        tops = [index for index, (_, _, parent) in enumerate(nodes) if parent < 0]
+        for index, call in zip(tops, tasks, strict=True):
+            checker.root(nodes[index][0], nodes[index][1], bound[index], call)
+    for index, (node, path, _) in enumerate(nodes):
         checker.children(node, path, bound[index], kids.get(index, []))
     return checker.findings
 
@@ -240,6 +256,16 @@ class Parse:
     """How many items the chart holds."""
     work: int
     """How many moves the parser tried (what `limit` caps)."""
+    network: bool = False
+    """`top` is the problem's network of several `task` lines (`network_name`): the tree's root
+    stands for the problem, its children are the decomposition's roots."""
+
+    @property
+    def roots(self) -> tuple[Node, ...] | None:
+        """The decomposition as a forest: one root per task of the network (None: none found)."""
+        if self.tree is None:
+            return None
+        return tuple(self.tree.children) if self.network else (self.tree,)
 
 
 class _Earley:
@@ -495,6 +521,53 @@ def _start_env(grammar: Grammar, objects: Objects, given: Mapping[str, JSON], to
     return tuple(env)
 
 
+def network_name(problem: ir.Problem) -> str:
+    """The name the problem's network of `task` lines has as a task of the grammar (no identifier, so
+    no word's)."""
+    return f"problem {problem.name}"
+
+
+def network_task(kb: ir.KnowledgeBase, problem: ir.Problem) -> tuple[ir.Task, dict[str, JSON]]:
+    """The problem's `task` lines as one task whose one sequence is the calls in order, and the values
+    of its parameters: each object argument of a call is a parameter the problem gives, so the parser
+    binds it as it binds a top task's; other literals stay in the calls, `_` and omitted ones are free."""
+    params: list[ir.Param] = []
+    given: dict[str, JSON] = {}
+    items: list[ir.Pattern] = []
+    for index, call in enumerate(problem.tasks, 1):
+        word = kb.task_word(call.name)
+        if word is None:
+            raise ValueError(f"`{call.name}` is not a task word; run `tnetc check`")
+        values = bind_arguments(word.name, word.params, call.args).values
+        args = []
+        for param in word.params:
+            value = values.get(param.name)
+            if value is None or (isinstance(value, ir.ObjectValue) and value.name == ir.UNBOUND):
+                continue
+            if isinstance(value, ir.ObjectValue):
+                slot = f"t{index}_{param.name}"
+                params.append(ir.Param(name=slot, type=param.type))
+                given[slot] = value.name
+                value = ir.ObjectValue(name=slot)
+            args.append(ir.Arg(name=param.name, value=value))
+        items.append(ir.Word(call=ir.Call(name=call.name, args=tuple(args)), span=call.span))
+    subtasks = tuple(ir.Subtask(name=name) for name in dict.fromkeys(c.name for c in problem.tasks))
+    sequence = ir.Concat(items=tuple(items)) if len(items) > 1 else items[0]
+    task = ir.Task(name=network_name(problem), params=tuple(params), subtasks=subtasks, sequences=(sequence,))
+    return task, given
+
+
+def parse_network(context: ProblemContext, steps: Sequence[Step], limit: int = MAX_WORK) -> Parse:
+    """Parse `steps` as a decomposition of the problem's several `task` lines, in order (`Parse.network`);
+    raises `DecompositionLimit` past `limit` moves."""
+    kb, problem = context.kb, context.problem
+    task, given = network_task(kb, problem)
+    grammar = Grammar(kb.model_copy(update={"tasks": {**kb.tasks, task.name: task}}))
+    objects = context.objects
+    found = _Earley(grammar, objects, limit).run(task.name, _start_env(grammar, objects, given, task.name), steps)
+    return replace(found, network=True)
+
+
 def parse_sequence(context: ProblemContext, top: str, steps: Sequence[Step], limit: int = MAX_WORK) -> Parse:
     """Parse `steps` as a decomposition of task `top`; raises `DecompositionLimit` past `limit` moves."""
     kb, grammar, objects = context.kb, context.grammar, context.objects
@@ -510,10 +583,23 @@ def parse_sequence(context: ProblemContext, top: str, steps: Sequence[Step], lim
     return found
 
 
-def explain_sequence(context: ProblemContext, top: str | None, steps: Sequence[Step]) -> Node | None:
-    """One decomposition of task `top` (default: the problem's task) yielding exactly `steps`, or None."""
+def decompose(context: ProblemContext, top: str | None, steps: Sequence[Step], limit: int = MAX_WORK) -> Parse:
+    """Parse `steps` as a decomposition of task `top`, by default of the problem's initial network (its
+    one task, or its several `task` lines in order); raises `DecompositionLimit` past `limit` moves."""
     problem = context.problem
+    if top is None and len(problem.tasks) > 1:
+        return parse_network(context, steps, limit)
     top = top or default_top(context.kb, problem)
     if top is None:
         raise ValueError(f"problem `{problem.name}` has no `task` line and the knowledge base no manager task")
+    return parse_sequence(context, top, steps, limit)
+
+
+def explain_sequence(context: ProblemContext, top: str | None, steps: Sequence[Step]) -> Node | None:
+    """One decomposition of task `top` (default: the problem's one task) yielding exactly `steps`, or
+    None; for a problem of several `task` lines `decompose` gives the roots."""
+    problem = context.problem
+    top = top or default_top(context.kb, problem)
+    if top is None:
+        raise ValueError(f"problem `{problem.name}` has no single task to decompose (see `decompose`)")
     return parse_sequence(context, top, steps).tree

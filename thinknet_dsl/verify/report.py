@@ -4,7 +4,8 @@
   semantics (`execute`), and unified-planning's validator gives a second opinion (`cross_check`);
 - a tree is checked node by node (`check_tree`), and its leaves must spell the sequence if both
   are given;
-- a bare sequence is parsed (`parse_sequence`): does some decomposition of the top task yield it?
+- a bare sequence is parsed (`decompose`): does some decomposition of the top task, or of the
+  problem's several `task` lines in order, yield it?
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from dataclasses import dataclass
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.lookup import default_top
 from thinknet_dsl.verify.crosscheck import CrossCheck, cross_check
-from thinknet_dsl.verify.decompose import MAX_WORK, Parse, check_tree, parse_sequence
+from thinknet_dsl.verify.decompose import MAX_WORK, Parse, check_tree, decompose
 from thinknet_dsl.verify.execute import Execution, execute, step_where
 from thinknet_dsl.verify.findings import Finding, Where
 from thinknet_dsl.verify.plan import JSON, Node, PlanFile, Step, walk
@@ -56,26 +57,32 @@ def _same_steps(sequence: Sequence[Step], tree: Sequence[Step]) -> list[Finding]
     return []
 
 
-def _no_decomposition(parse: Parse, steps: Sequence[Step], kb: ir.KnowledgeBase) -> Finding:
-    """TN707, at the first step no decomposition of the top task continues with."""
-    top, wanted = parse.top, parse.expected
+def _decomposed(parse: Parse) -> str:
+    """What a parse decomposes, for messages: `` `Task` `` or the problem's tasks."""
+    return f"the tasks of problem `{parse.top.removeprefix('problem ')}`" if parse.network else f"`{parse.top}`"
+
+
+def _no_decomposition(parse: Parse, steps: Sequence[Step], kb: ir.KnowledgeBase, problem: ir.Problem) -> Finding:
+    """TN707, at the first step no decomposition of the top task (or the network) continues with."""
+    top, wanted = _decomposed(parse), parse.expected
     facts = {"fitted": parse.fitted, "expected": {name: list(tasks) for name, tasks in wanted.items()}}
     listed = ", ".join(f"`{name}` (in `{tasks[0]}`)" for name, tasks in wanted.items())
     if parse.fitted == parse.steps:
-        where, message = Where(f"after the last step ({parse.steps})"), f"no decomposition of `{top}` ends here"
+        where, message = Where(f"after the last step ({parse.steps})"), f"no decomposition of {top} ends here"
     else:
         step = steps[parse.fitted]
         where = step_where(parse.fitted + 1, step)
-        if step.action in wanted:
+        if step.action in wanted and wanted[step.action][0] in kb.tasks:
             task = kb.tasks[wanted[step.action][0]]
-            message = f"no decomposition of `{top}` takes `{step.action}` here with these objects"
+            message = f"no decomposition of {top} takes `{step.action}` here with these objects"
             help = f"`{task.name}`'s pattern binds them to the objects of earlier steps"
             return where.finding("TN707", message, task.span, help, **facts)
         after = f"after step {parse.fitted}" if parse.fitted else "at the start"
-        message = f"no decomposition of `{top}` continues with `{step.action}` {after}"
-    task = kb.tasks[next(iter(wanted.values()))[0]] if wanted else kb.tasks[top]
+        message = f"no decomposition of {top} continues with `{step.action}` {after}"
+    first = next(iter(wanted.values()))[0] if wanted else parse.top
+    span = kb.tasks[first].span if first in kb.tasks else problem.span  # else the network: the problem's
     help = f"expected {listed}" if listed else "no further step fits"
-    return where.finding("TN707", message, task.span, help, **facts)
+    return where.finding("TN707", message, span, help, **facts)
 
 
 def _disagreement(execution: Execution, cross: CrossCheck) -> Finding:
@@ -113,10 +120,10 @@ def verify(
         findings += check_tree(context, plan.roots, plan.forest, leaves=plan.sequence is not None)
         if plan.sequence is not None:
             findings += _same_steps(plan.sequence, plan.leaves(kb.tasks))
-    elif top is not None:
-        parse = parse_sequence(context, top, steps, limit)
+    elif top is not None or len(problem.tasks) > 1:
+        parse = decompose(context, top, steps, limit)
         if parse.tree is None:
-            findings.append(_no_decomposition(parse, steps, kb))
+            findings.append(_no_decomposition(parse, steps, kb, problem))
     return Report(plan, problem.name, top, execution, cross, parse, tuple(findings))
 
 
@@ -153,13 +160,14 @@ def as_json(report: Report, kb: ir.KnowledgeBase) -> dict[str, JSON]:
     execution, parse = report.execution, report.parse
     decomposition = None
     if parse is not None:
+        roots = [tree_json(root, kb) for root in parse.roots or ()]
         decomposition = {
-            "top": parse.top,
+            "top": None if parse.network else parse.top,
             "found": parse.tree is not None,
             "fitted": parse.fitted,
             "items": parse.items,
             "work": parse.work,
-            "tree": tree_json(parse.tree, kb) if parse.tree is not None else None,
+            "tree": (roots if parse.network else roots[0]) if parse.tree is not None else None,
         }
     return {
         "version": SHAPE_VERSION,
@@ -200,7 +208,7 @@ def summary(report: Report) -> str:
         )
     elif report.parse is not None:
         found = report.parse.tree is not None
-        parts.append(f"{'a' if found else 'no'} decomposition of `{report.parse.top}` yields the steps")
+        parts.append(f"{'a' if found else 'no'} decomposition of {_decomposed(report.parse)} yields the steps")
     else:
         parts.append("no task to decompose (the problem has no `task` line: give --top)")
     validators = [execution.validator]

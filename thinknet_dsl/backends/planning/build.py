@@ -27,7 +27,7 @@ from thinknet_dsl.backends.planning.names import Names, Origin
 from thinknet_dsl.diagnostics import Diagnostic
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.calls import bind_arguments
-from thinknet_dsl.model.lookup import find_problem
+from thinknet_dsl.model.lookup import find_problem, initial_tasks
 
 if TYPE_CHECKING:
     from unified_planning.model import Problem
@@ -171,28 +171,37 @@ class Domain:
         return Planning(up_problem, names, [], self.hierarchy)
 
     def _initial_network(self, up_problem: Any, problem: ir.Problem, objects: dict[str, Any]) -> None:
-        """Fill the initial task network from the problem's `task` call or the first manager task word."""
-        start = problem.start or (ir.Call(name=self.kb.manager_tasks[0]) if self.kb.manager_tasks else None)
-        if start is None:
-            return
-        target = self.tasks.get(start.name) or self.actions.get(start.name)
-        word = self.kb.task_word(start.name)
-        if target is None or word is None:
-            raise BackendError(f"{start.span or problem.span}: `{start.name}` is not declared; run `tnetc check`")
+        """Fill the initial task network, totally ordered: the problem's `task` calls in order, or
+        the first manager task word."""
         network = up_problem.task_network
-        binding = bind_arguments(word.name, word.params, start.args)
+        subtasks = [
+            self._initial_task(network, problem, objects, call, index)
+            for index, call in enumerate(initial_tasks(self.kb, problem), 1)
+        ]
+        if len(subtasks) > 1:
+            network.set_ordered(*subtasks)
+
+    def _initial_task(self, network: Any, problem: ir.Problem, objects: dict[str, Any], call: ir.Call, index: int):
+        """The `index`-th subtask of the initial network, `call` bound to the problem's objects; an
+        argument left out (or `_`) is a variable of the network, for the planner to choose."""
+        target = self.tasks.get(call.name) or self.actions.get(call.name)
+        word = self.kb.task_word(call.name)
+        if target is None or word is None:
+            raise BackendError(f"{call.span or problem.span}: `{call.name}` is not declared; run `tnetc check`")
+        binding = bind_arguments(word.name, word.params, call.args)
         args = []
         for param in object_params(word.params):
             value = binding.values.get(param.name)
             if isinstance(value, ir.ObjectValue) and value.name in objects:
                 args.append(objects[value.name])
             elif value is None or (isinstance(value, ir.ObjectValue) and value.name == ir.UNBOUND):
-                args.append(network.add_variable(param.name, self.types[param.type.name]))
+                name = param.name if index == 1 else f"{param.name}_t{index}"
+                args.append(network.add_variable(name, self.types[param.type.name]))
             else:
                 raise BackendError(
                     f"{value.span}: `{param.name}` of `{word.name}` needs an object of problem `{problem.name}`"
                 )
-        network.add_subtask(target, *args, ident="t1")
+        return network.add_subtask(target, *args, ident=f"t{index}")
 
 
 def planning_problems(

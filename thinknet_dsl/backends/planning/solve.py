@@ -199,7 +199,7 @@ def _depth_bounds(kb: ir.KnowledgeBase, hierarchy: Hierarchy, problem: str, name
     lowest, highest = DEPTH_OPTIONS[name]
     found = find_problem(kb, problem)
     assert found is not None, "planning_problem found it"
-    top = default_top(kb, found)
+    top = default_top(kb, found)  # a network of several tasks gets no bound: each root may need less
     bound = shallowest(kb, hierarchy, found, top) if top is not None else None
     params = {} if depth is None else {highest: str(depth)}
     if bound is None:
@@ -269,6 +269,6 @@ def solve(
     if hierarchical:
         network = planning.problem.task_network
         roots = _nodes(result.plan.decomposition, network, planning)
-        if roots:  # the network has one task, or none (a problem without a task whose goals hold)
-            found["tree"] = roots[0]
+        if roots:  # one root per task of the network (none: a problem without a task whose goals hold)
+            found["tree"] = roots[0] if len(roots) == 1 else roots
     return found, planning.diagnostics
