@@ -14,6 +14,7 @@ from thinknet_dsl.cli import main
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.lsp.index import Symbol, index_module
 from thinknet_dsl.model import ir
+from thinknet_dsl.model.calls import plain_value
 from thinknet_dsl.model.compare import strip_spans
 from thinknet_dsl.syntax.format import format_source
 from thinknet_dsl.syntax.parse import parse_text
@@ -41,7 +42,7 @@ action Drop(p: parcel "the parcel", r: room "where it goes") {
 }
 
 /// Carry one parcel from a room to another.
-task Deliver(p: parcel "the parcel", from: room "where it is", to: room "where it goes") {
+task Deliver(p: parcel "the parcel", from: room "where it is", to: room "where it goes", how: text "care") {
   subtasks Pick, Drop
   sequence Pick(p, from) Drop(p, to)
 }
@@ -56,8 +57,8 @@ problem two {
   }
   init { hand_empty, at(a, hall), at(b, hall) }
   goal { at(a, office), at(b, office) }
-  task Deliver(a, hall, office)
-  task Deliver(b, hall, office)
+  task Deliver(a, hall, office, "gently")
+  task Deliver(b, hall, office, how = "upright")
 }
 """
 
@@ -95,24 +96,24 @@ def codes(found) -> list[tuple[str, int | None]]:
 
 def test_several_task_lines_are_the_network_in_source_order() -> None:
     problem = next(d for d in parse_text(COURIER, "c.tnet").module.declarations if isinstance(d, ir.Problem))
-    assert [(c.name, [a.value.name for a in c.args]) for c in problem.tasks] == [
-        ("Deliver", ["a", "hall", "office"]),
-        ("Deliver", ["b", "hall", "office"]),
+    assert [(c.name, [plain_value(a.value) for a in c.args]) for c in problem.tasks] == [
+        ("Deliver", ["a", "hall", "office", "gently"]),
+        ("Deliver", ["b", "hall", "office", "upright"]),
     ]
     assert not parse_text(COURIER, "c.tnet").diagnostics  # no TN104: `task` may repeat in a problem
 
 
 def test_each_task_line_is_checked_at_its_line(tmp_path: Path) -> None:
     bad = COURIER.replace(
-        "  task Deliver(b, hall, office)\n",
-        "  task Deliver(b, hall, office)\n  task Deliver(c, hall, office)\n  task Pick(a, hall)\n"
-        "  task Deliver(a, hall, office, b)\n  task Deliver(q = a)\n",
+        '  task Deliver(b, hall, office, how = "upright")\n',
+        "  task Deliver(c, hall, office)\n  task Pick(a, hall)\n"
+        '  task Deliver(a, hall, office, "x", b)\n  task Deliver(q = a)\n',
     )
     path = tmp_path / "bad.tnet"
     path.write_text(bad, encoding="utf-8")
     found = sorted((d.code, d.span.line) for d in compile_file(path).diagnostics if d.is_error)
     assert found == [
-        ("TN206", line_of(bad, "office, b)")),
+        ("TN206", line_of(bad, '"x", b)')),
         ("TN208", line_of(bad, "q = a")),
         ("TN313", line_of(bad, "task Pick")),
         ("TN401", line_of(bad, "Deliver(c,")),
@@ -124,7 +125,7 @@ def test_fmt_keeps_every_task_line_in_order() -> None:
     assert format_source(formatted, "c.tnet") == formatted
     problem = formatted[formatted.index("problem two") :].splitlines()
     lines = [line.strip() for line in problem if line.strip().startswith("task ")]
-    assert lines == ["task Deliver(a, hall, office)", "task Deliver(b, hall, office)"]
+    assert lines == ['task Deliver(a, hall, office, "gently")', 'task Deliver(b, hall, office, how = "upright")']
     before, after = (parse_text(t, "c.tnet").module for t in (COURIER, formatted))
     assert strip_spans(before) == strip_spans(after)
 
@@ -145,7 +146,8 @@ def test_hddl_export_orders_the_network(tmp_path: Path) -> None:
     from unified_planning.io import PDDLReader
 
     path = tmp_path / "courier.tnet"
-    path.write_text(COURIER.replace("task Deliver(b, hall, office)", "task Deliver(b, to = office)"), encoding="utf-8")
+    text = COURIER.replace('task Deliver(b, hall, office, how = "upright")', "task Deliver(b, to = office)")
+    path.write_text(text, encoding="utf-8")
     result = CliRunner().invoke(main, ["compile", str(path), "-t", "hddl", "--problem", "two", "-o", str(tmp_path)])
     assert result.exit_code == 0, result.output
     text = (tmp_path / "two.problem.hddl").read_text(encoding="utf-8")
@@ -187,8 +189,8 @@ def test_a_bare_sequence_decomposes_the_lines_in_order(tmp_path: Path) -> None:
     assert found.valid and found.parse is not None and found.parse.network
     roots = found.parse.roots
     assert roots is not None and [(r.task, r.parameters) for r in roots] == [
-        ("Deliver", {"p": "a", "from": "hall", "to": "office"}),
-        ("Deliver", {"p": "b", "from": "hall", "to": "office"}),
+        ("Deliver", {"p": "a", "from": "hall", "to": "office", "how": "gently"}),
+        ("Deliver", {"p": "b", "from": "hall", "to": "office", "how": "upright"}),
     ]
     shape = as_json(found, kb)["decomposition"]
     assert shape["top"] is None and [r["parameters"]["p"] for r in shape["tree"]] == ["a", "b"]
@@ -203,7 +205,8 @@ def test_a_tree_has_one_root_per_line_with_its_arguments(tmp_path: Path) -> None
 
     def root(p: str) -> dict:
         children = [{"action": a, "parameters": {"p": p, "r": r}} for a, r in (("Pick", "hall"), ("Drop", "office"))]
-        return {"task": "Deliver", "parameters": {"p": p, "from": "hall", "to": "office"}, "children": children}
+        parameters = {"p": p, "from": "hall", "to": "office", "how": "with care"}
+        return {"task": "Deliver", "parameters": parameters, "children": children}
 
     assert report(kb, {"tree": [root("a"), root("b")]}).valid
     swapped = report(kb, {"tree": [root("b"), root("a")]})

@@ -565,6 +565,12 @@ def parse_network(context: ProblemContext, steps: Sequence[Step], limit: int = M
     grammar = Grammar(kb.model_copy(update={"tasks": {**kb.tasks, task.name: task}}))
     objects = context.objects
     found = _Earley(grammar, objects, limit).run(task.name, _start_env(grammar, objects, given, task.name), steps)
+    if found.tree is not None:  # each root with all its line gives (texts and numbers too), as a top task
+        roots = [
+            Node(task=root.task, parameters={**call_values(kb, call), **root.parameters}, children=root.children)
+            for root, call in zip(found.tree.children, problem.tasks, strict=True)
+        ]
+        found = replace(found, tree=Node(task=task.name, parameters=found.tree.parameters, children=roots))
     return replace(found, network=True)
 
 
