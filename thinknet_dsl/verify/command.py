@@ -29,7 +29,11 @@ from thinknet_dsl.shell import (
 @click.argument("file", type=click.Path(path_type=Path))
 @click.argument("plan", type=click.Path(path_type=Path))
 @click.option("--problem", required=True, help="The problem of FILE the plan is for.")
-@click.option("--top", default=None, help="The task a bare sequence must decompose (default: the problem's task, or its task lines in order).")
+@click.option(
+    "--top",
+    default=None,
+    help="The task a bare sequence must decompose (default: the problem's task, or its task lines in order).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON (the shape is in docs/verify.md).")
 @with_cache_options
 def verify_command(
