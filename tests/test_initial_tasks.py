@@ -121,12 +121,14 @@ def test_each_task_line_is_checked_at_its_line(tmp_path: Path) -> None:
 
 
 def test_fmt_keeps_every_task_line_in_order() -> None:
-    formatted = format_source(COURIER, "c.tnet")
+    source = COURIER.replace("  task Deliver(b,", "  // then the second\n  task Deliver(b,")
+    formatted = format_source(source, "c.tnet")
+    assert "  // then the second\n  task Deliver(b," in formatted
     assert format_source(formatted, "c.tnet") == formatted
     problem = formatted[formatted.index("problem two") :].splitlines()
     lines = [line.strip() for line in problem if line.strip().startswith("task ")]
     assert lines == ['task Deliver(a, hall, office, "gently")', 'task Deliver(b, hall, office, how = "upright")']
-    before, after = (parse_text(t, "c.tnet").module for t in (COURIER, formatted))
+    before, after = (parse_text(t, "c.tnet").module for t in (source, formatted))
     assert strip_spans(before) == strip_spans(after)
 
 
@@ -241,3 +243,15 @@ def test_offline_plans_one_root_per_line(tmp_path: Path) -> None:
     assert Run.load(path).tree == run.tree
     result = CliRunner().invoke(main, ["verify", str(tmp_path / "courier.tnet"), "--problem", "two", str(path)])
     assert result.exit_code == 0, result.output
+
+
+@pytest.mark.extra("planners")
+def test_aries_chooses_what_a_task_line_leaves_out(tmp_path: Path) -> None:
+    from thinknet_dsl.backends.planning.solve import solve
+
+    kb = kb_of(
+        tmp_path, COURIER.replace('task Deliver(b, hall, office, how = "upright")', "task Deliver(b, to = office)")
+    )
+    plan, _ = solve(kb, "two", hierarchical=True, timeout=60)
+    assert [(r["parameters"]["p"], r["parameters"]["from"]) for r in plan["tree"]] == [("a", "hall"), ("b", "hall")]
+    assert report(kb, plan).valid
