@@ -5,10 +5,11 @@ Run: `python bench/real_model.py [--llm local:gemma-3-270m] [--max-calls 12] [--
 
 Each decoding is one `tnetc eval` of examples/assembly.tnet (both problems, one sample: decoding
 is greedy, so a second sample would repeat the first) with `--structured json`, `json_schema` and
-`grammar`, at most `--max-calls` calls a run. Reported per decoding and problem: the format and
-parameter success rates before → after repair, plan success, whether the run completed, calls,
-tokens and the mean seconds a call took (from the run files) — a Markdown table on stdout, every
-figure with `--json`.
+`grammar`, at most `--max-calls` calls a run. Reported per decoding and problem, from the run
+files: the nodes whose first reply fitted their patterns and those accepted at once; from the
+evaluation: the format and parameter success rates before → after repair (the paper's; format
+counts a run only if it completed), plan success, whether the run completed, calls, tokens, and
+the mean seconds a call took — a Markdown table on stdout, every figure with `--json`.
 """
 
 from __future__ import annotations
@@ -38,9 +39,25 @@ def evaluate(llm: str, structured: str, max_calls: int) -> dict[str, Any]:
         (evaluation,) = json.loads(out.read_text(encoding="utf-8"))["evaluations"]
         for run in evaluation["runs"]:
             (file,) = report.glob(f"*/*/{run['problem']}-{run['sample']}.run.json")
-            latencies = [e["reply"]["latency_s"] for e in json.loads(file.read_text(encoding="utf-8"))["exchanges"]]
-            run["seconds_per_call"] = round(sum(latencies) / len(latencies), 1) if latencies else None
+            run.update(_per_call(json.loads(file.read_text(encoding="utf-8"))))
         return evaluation
+
+
+def _asked(nodes: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [found for node in nodes for found in ([node] if node["exchanges"] else []) + _asked(node["children"])]
+
+
+def _per_call(run: dict[str, Any]) -> dict[str, Any]:
+    """From a run file: the nodes asked, those whose first reply fitted their patterns (parsed, the
+    right steps in a right order: the format half of the paper's rate, per node), those accepted at
+    once, and the mean seconds a call took."""
+    asked, latencies = _asked(run["tree"]), [e["reply"]["latency_s"] for e in run["exchanges"]]
+    return {
+        "nodes_asked": len(asked),
+        "first_fitting": sum(bool(node["format_ok"]) for node in asked),
+        "first_accepted": sum(bool(node["format_ok"] and node["parameters_ok"]) for node in asked),
+        "seconds_per_call": round(sum(latencies) / len(latencies), 1) if latencies else None,
+    }
 
 
 def _percent(value: float | None) -> str:
@@ -54,15 +71,16 @@ def _before_after(rate: dict[str, float | None]) -> str:
 
 def table(results: dict[str, dict[str, Any]]) -> str:
     lines = [
-        "| decoding | problem | format before → after | parameters before → after | plan "
-        "| complete | calls | tokens | s/call |",
-        "| --- | --- | ---: | ---: | ---: | :---: | ---: | ---: | ---: |",
+        "| decoding | problem | first replies fitting | accepted at once | format before → after "
+        "| parameters before → after | plan | complete | calls | tokens | s/call |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | :---: | ---: | ---: | ---: |",
     ]
     for structured, evaluation in results.items():
         for run in evaluation["runs"]:
             rates = evaluation["problems"][run["problem"]]
             lines.append(
                 f"| {DECODINGS[structured]} (`{structured}`) | {run['problem']} "
+                f"| {run['first_fitting']} of {run['nodes_asked']} | {run['first_accepted']} of {run['nodes_asked']} "
                 f"| {_before_after(rates['format_success_rate'])} | {_before_after(rates['parameter_success_rate'])} "
                 f"| {_percent(rates['plan_success_rate'])} | {'yes' if run['complete'] else 'no'} "
                 f"| {run['calls']} | {run['tokens']:,} | {run['seconds_per_call']} |"
