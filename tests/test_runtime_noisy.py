@@ -204,13 +204,18 @@ def lamp_run(kb: ir.KnowledgeBase, spec: str) -> Run:
 def test_a_noisy_offline_run_is_repaired_and_reproducible(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)  # Fast Downward writes its scratch files into the working directory
     kb = compile_file(ASSEMBLY).kb
-    spec = "noisy:offline?rate=0.5&seed=4"  # draws follow the requests (prompt, schema, grammar): a seed that repairs
-    run = lamp_run(kb, spec)
-    injected = [e for e in run.exchanges if e.reply.meta["injected"]]
-    refused = [e for e in run.exchanges if not e.accepted]
-    assert injected and refused and all(e.reply.meta["injected"] for e in refused)
-    repaired = {e.node for e in refused} & {e.node for e in run.exchanges if e.accepted and e.attempt > 1}
-    assert repaired and run.complete  # validation refused the faulty replies, the repair prompts recovered
-    assert lamp_run(kb, spec).model_dump(exclude={"exchanges": {"__all__": {"started_s"}}}) == run.model_dump(
-        exclude={"exchanges": {"__all__": {"started_s"}}}
+    # the draws follow the requests (prompt, schema, grammar), so which seed repairs changes with them:
+    # over a few seeds, only injected replies are refused, and some run is repaired to completion
+    repaired_spec = None
+    for seed in range(1, 11):
+        spec = f"noisy:offline?rate=0.5&seed={seed}"
+        run = lamp_run(kb, spec)
+        refused = [e for e in run.exchanges if not e.accepted]
+        assert all(e.reply.meta["injected"] for e in refused), spec  # offline is right: only faults are refused
+        repaired = {e.node for e in refused} & {e.node for e in run.exchanges if e.accepted and e.attempt > 1}
+        if repaired and run.complete and repaired_spec is None:
+            repaired_spec, repaired_run = spec, run  # validation refused the faults, the repair prompts recovered
+    assert repaired_spec is not None
+    assert lamp_run(kb, repaired_spec).model_dump(exclude={"exchanges": {"__all__": {"started_s"}}}) == (
+        repaired_run.model_dump(exclude={"exchanges": {"__all__": {"started_s"}}})
     )
