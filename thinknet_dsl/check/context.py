@@ -106,6 +106,15 @@ class AtomSite:
 
 
 @dataclass(frozen=True)
+class EqualitySite:
+    """An `a = b` or `a != b` of a word, whose sides are its parameters or constants."""
+
+    equality: ir.Equality
+    scope: Scope
+    owner: str
+
+
+@dataclass(frozen=True)
 class CallSite:
     """A call of a declared task word in a task's pattern or a problem's `task` line."""
 
@@ -280,6 +289,14 @@ class Context:
             scope, owner = object_scope(problem), f"problem `{problem.name}`"
             sites += [AtomSite(atom, scope, owner, True) for atom in (*problem.init, *problem.goal)]
         return sites
+
+    @cached_property
+    def equality_sites(self) -> list[EqualitySite]:
+        return [
+            EqualitySite(equality, param_scope(action.params, self.constants), f"action `{action.name}`")
+            for action in self.kb.actions.values()
+            for equality in action.equalities
+        ]
 
     @cached_property
     def call_sites(self) -> list[CallSite]:

@@ -314,7 +314,7 @@ def unknown_argument(ctx: Context) -> Iterator[Diagnostic]:
 def _atom_arg_scope(ctx: Context, site: AtomSite, name: str) -> str:
     if site.in_problem:
         return "an object of"
-    return "a constant of" if name in ctx.constants else "a parameter of"
+    return _scope_noun(ctx, name)
 
 
 @rule("TN204")
@@ -322,8 +322,9 @@ def undefined_parameter(ctx: Context) -> Iterator[Diagnostic]:
     """A name is not a parameter of the enclosing task word.
 
     ## What it does
-    Checks that every argument of an action's `requires` and `effect` atoms and of its
-    `skill` is one of the action's parameters, and that every name passed in a task's
+    Checks that every argument of an action's `requires` and `effect` atoms, each side of its
+    `a = b` and `a != b`, and every argument of its `skill` is one of the action's parameters
+    or a domain `constant`, and that every name passed in a task's
     pattern is one of the task's parameters, a domain `constant` or `_` (chosen by the planner).
 
     ## Why is this bad?
@@ -345,6 +346,8 @@ def undefined_parameter(ctx: Context) -> Iterator[Diagnostic]:
     for site in ctx.atom_sites:
         if not site.in_problem:
             uses.append((site.atom.args, site.scope.types, site.owner, add_param))
+    for eq_site in ctx.equality_sites:
+        uses.append((eq_site.equality.sides, eq_site.scope.types, eq_site.owner, add_param))
     for action in ctx.kb.actions.values():
         if action.skill:
             values = (a.value for a in action.skill.args if isinstance(a.value, ir.ObjectValue))
@@ -372,8 +375,10 @@ def type_mismatch(ctx: Context) -> Iterator[Diagnostic]:
     """An argument's type does not fit its parameter's type.
 
     ## What it does
-    Checks atom arguments against the predicate's parameter types, and call arguments in
-    patterns and a problem's `task` line against the called word's parameter types. An
+    Checks atom arguments against the predicate's parameter types, the two sides of an
+    action's `a = b` or `a != b` against each other (objects, one type fitting the other), and
+    call arguments in patterns and a problem's `task` line against the called word's parameter
+    types. An
     object fits its type's ancestors, `int` fits `float`, lists fit item by item; a literal
     fits `text`, `int`, `float`, `bool` or `list[T]` but never an object type.
 
@@ -406,6 +411,7 @@ def type_mismatch(ctx: Context) -> Iterator[Diagnostic]:
                     arg.span,
                     help=f"pass a `{param.type}` here",
                 )
+    yield from _equality_mismatches(ctx)
     for site in ctx.call_sites:
         params = ctx.params[site.callee.name]
         for name, value in site.binding.values.items():
@@ -423,6 +429,36 @@ def type_mismatch(ctx: Context) -> Iterator[Diagnostic]:
                     yield Diagnostic(
                         "TN207", f"`{value.name}` has type `{actual}`, but {where}", span, help=f"pass a `{expected}`"
                     )
+
+
+def _equality_mismatches(ctx: Context) -> Iterator[Diagnostic]:
+    """TN207 for `a = b` and `a != b`: both sides objects, of types one of which fits the other."""
+    for site in ctx.equality_sites:
+        equality = site.equality
+        types = [site.scope.type_of(side.name) for side in equality.sides]
+        for side, actual in zip(equality.sides, types, strict=True):
+            if actual is not None and actual.name not in ctx.kb.types:
+                yield Diagnostic(
+                    "TN207",
+                    f"`{side.name}` is {_scope_noun(ctx, side.name)} type `{actual}`, "
+                    f"but `{'!=' if equality.negated else '='}` compares objects",
+                    side.span,
+                    help="compare parameters or constants of object types",
+                )
+                break
+        else:
+            left, right = types
+            if left is not None and right is not None and not (ctx.fits(left, right) or ctx.fits(right, left)):
+                yield Diagnostic(
+                    "TN207",
+                    f"`{equality}` compares a `{left}` with a `{right}`, types no object has both of",
+                    equality.span,
+                    help="compare objects of one type, or of a type and its subtype",
+                )
+
+
+def _scope_noun(ctx: Context, name: str) -> str:
+    return "a constant of" if name in ctx.constants else "a parameter of"
 
 
 @rule("TN212")

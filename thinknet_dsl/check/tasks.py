@@ -351,6 +351,7 @@ def unused_parameter(ctx: Context) -> Iterator[Diagnostic]:
     used: dict[str, set[str]] = {}
     for action in kb.actions.values():
         names = used[action.name] = {a.name for atom in (*action.requires, *action.effect) for a in atom.args}
+        names.update(side.name for equality in action.equalities for side in equality.sides)
         skill_args = action.skill.args if action.skill else ()
         names.update(a.value.name for a in skill_args if isinstance(a.value, ir.ObjectValue))
     for name, words in ctx.pattern_words.items():

@@ -271,7 +271,9 @@ _TEXTS: dict[str, str] = {
         Runs the plan from the problem's `init` (closed world) and reports the first step whose
         action has a `requires` atom that does not hold, grounded with the step's objects, at
         the atom in the action. The help line shows the true atoms of the same predicate and
-        the actions that add them (for a `not` atom: since which step it has been true).
+        the actions that add them (for a `not` atom: since which step it has been true). An
+        `a = b` or `a != b` that the step's objects break is reported so too, with the objects
+        its two sides are bound to.
 
         ## Why is this bad?
         The robot would try an action whose preconditions are not met; later steps are not run.

@@ -222,11 +222,16 @@ def _in_task(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
 
 
 def _in_action(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
+    values = _plain(place.params, "param") + _named(symbols, "constant")
+    previous = place.previous[1]
     if place.call:
-        values = _plain(place.params, "param") + _named(symbols, "constant")
         return values if place.statement in ("requires", "effect", "skill") else []
-    if place.statement in ("requires", "effect") and place.previous[1] in (place.statement, ",", "not"):
-        return _named(symbols, "predicate")
+    if place.statement == "requires" and previous == "=":  # the right side of `a = b` or `a != b`
+        return values
+    if place.statement in ("requires", "effect") and previous in (place.statement, ",", "not"):
+        # a condition may also be an (in)equality, which starts with a parameter or constant
+        sides = values if place.statement == "requires" and previous != "not" else []
+        return _named(symbols, "predicate") + sides
     return []
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 
 from thinknet_dsl.lsp.index import Symbol, SymbolIndex
 from thinknet_dsl.model import ir
@@ -53,7 +54,7 @@ def _subtasks(task: ir.Task, symbols: SymbolIndex) -> list[str]:
     return lines
 
 
-def _atoms(atoms: tuple[ir.Atom, ...]) -> str:
+def _atoms(atoms: Iterable[ir.Condition]) -> str:
     return ", ".join(str(a) for a in atoms)
 
 
@@ -62,7 +63,8 @@ def describe(symbol: Symbol, node: ir.Node, symbols: SymbolIndex) -> str:
     head = [signature(node)]
     parts: list[str] = []
     if isinstance(node, ir.Action):
-        head += [f"  requires {_atoms(node.requires)}"] if node.requires else []
+        requires = (*node.requires, *node.equalities)
+        head += [f"  requires {_atoms(requires)}"] if requires else []
         head += [f"  effect   {_atoms(node.effect)}"] if node.effect else []
     if isinstance(node, ir.Task):
         head += [f"  sequence {format_pattern(p)}" for p in node.sequences]

@@ -157,6 +157,8 @@ class _Indexer:
         self.declare(Symbol("word", decl.name), decl)
         self.params(decl.params, scope)
         self.atoms((*decl.requires, *decl.effect), scope)
+        for side in (side for equality in decl.equalities for side in equality.sides):
+            self.value(side, scope)
         if decl.skill is not None:
             for arg in decl.skill.args:
                 if isinstance(arg.value, ir.ObjectValue):

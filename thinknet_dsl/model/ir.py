@@ -130,6 +130,26 @@ class Atom(Node):
         return f"{'not ' if self.negated else ''}{self.predicate}{args}"
 
 
+class Equality(Node):
+    """`a = b` (or `a != b` when negated) between two parameters or constants: a condition on
+    the objects a step binds, not on the state."""
+
+    left: ObjectValue
+    right: ObjectValue
+    negated: bool = False
+
+    @property
+    def sides(self) -> tuple[ObjectValue, ObjectValue]:
+        return self.left, self.right
+
+    def __str__(self) -> str:
+        return f"{self.left.name} {'!=' if self.negated else '='} {self.right.name}"
+
+
+#: What a precondition may state: an atom of the state or an (in)equality of objects.
+Condition = Atom | Equality
+
+
 # ----------------------------------------------------------------------------- patterns
 
 
@@ -189,6 +209,8 @@ class Action(Node):
     params: tuple[Param, ...] = ()
     doc: str = ""
     requires: tuple[Atom, ...] = ()
+    #: the `=` and `!=` of `requires`, in source order
+    equalities: tuple[Equality, ...] = ()
     effect: tuple[Atom, ...] = ()
     skill: SkillBinding | None = None
 

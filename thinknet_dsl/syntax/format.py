@@ -300,6 +300,10 @@ def _atoms(atoms: Iterable[ir.Atom], spell: _Spell) -> list[str]:
     return out
 
 
+def _equalities(equalities: Iterable[ir.Equality], spell: _Spell) -> list[str]:
+    return [f"{spell(e.left.name)} {'!=' if e.negated else '='} {spell(e.right.name)}" for e in equalities]
+
+
 def _braced(items: list[str], separator: str = ",", before: str = "") -> str | _List:
     """`before{ items }`, or `before{}` without items."""
     return _List(items, f"{before}{{ ", " }", separator) if items else f"{before}{{}}"
@@ -498,8 +502,8 @@ def _constant(decl: ir.Constant, spell: _Spell) -> str:
 
 def _action(decl: ir.Action, spell: _Spell) -> str:
     statements: _Statements = []
-    if decl.requires:
-        statements.append(("requires", _List(_atoms(decl.requires, spell))))
+    if decl.requires or decl.equalities:
+        statements.append(("requires", _List(_atoms(decl.requires, spell) + _equalities(decl.equalities, spell))))
     if decl.effect:
         statements.append(("effect", _List(_atoms(decl.effect, spell))))
     if decl.skill:

@@ -290,6 +290,15 @@ class _Builder(Transformer):
     def literals(self, *atoms: ir.Atom | None) -> tuple[ir.Atom, ...]:
         return tuple(a for a in atoms if a is not None)
 
+    def equal(self, left: ir.ObjectValue, right: ir.ObjectValue) -> ir.Equality:
+        return ir.Equality(left=left, right=right, span=self._span(left, right))
+
+    def not_equal(self, left: ir.ObjectValue, right: ir.ObjectValue) -> ir.Equality:
+        return ir.Equality(left=left, right=right, negated=True, span=self._span(left, right))
+
+    def conditions(self, *items: ir.Condition | None) -> tuple[ir.Condition, ...]:
+        return tuple(c for c in items if c is not None)
+
     # --------------------------------------------------------------- parameters
     def type_ref(self, name: Token, item: ir.TypeRef | None) -> ir.TypeRef:
         return ir.TypeRef(name=str(name), item=item, span=self._span(name, item))
@@ -446,14 +455,15 @@ class _Builder(Transformer):
         self, docs: str | None, name: Token, params: tuple[ir.Param, ...] | None, *body: _Statement
     ) -> ir.Action:
         found = self._once(body, {"doc", "requires", "effect", "skill", "empty"}, "an action")
-        requires = [a for s in self._all(body, "requires") for a in s.value]
+        conditions = [c for s in self._all(body, "requires") for c in s.value]
         effect = [a for s in self._all(body, "effect") for a in s.value]
         skill = found.get("skill")
         return ir.Action(
             name=str(name),
             params=params or (),
             doc=self._doc(docs, body),
-            requires=tuple(requires),
+            requires=tuple(c for c in conditions if isinstance(c, ir.Atom)),
+            equalities=tuple(c for c in conditions if isinstance(c, ir.Equality)),
             effect=tuple(effect),
             skill=skill.value if skill else None,
             span=self._span(name),

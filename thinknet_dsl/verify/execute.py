@@ -1,7 +1,8 @@
 """Running a flat plan against a problem with STRIPS semantics, reporting at the `.tnet` source.
 
 The initial state is the problem's `init`, closed-world (what it does not say is false). A step
-runs when every atom of its action's `requires` holds (a `not` atom when it is false); then the
+runs when every atom of its action's `requires` holds (a `not` atom when it is false) and each of
+its `a = b` and `a != b` holds for the objects the step binds; then the
 action's negative effects are removed and its positive effects added, in that order. After the
 last step every `goal` atom must hold. The first step that cannot run ends the run: the report
 names it (1-based, with its call), each failing precondition grounded with the step's objects,
@@ -34,6 +35,12 @@ def show_atom(atom: GroundAtom) -> str:
 def ground(atom: ir.Atom, values: Mapping[str, JSON]) -> GroundAtom:
     """An atom with its arguments replaced by `values` (parameters to objects); others stay as written."""
     return atom.predicate, tuple(str(values.get(arg.name, arg.name)) for arg in atom.args)
+
+
+def holds_equality(equality: ir.Equality, values: Mapping[str, JSON]) -> bool:
+    """Whether `a = b` (or `a != b`) holds for the objects `values` bind; constants stand for themselves."""
+    left, right = (str(values.get(side.name, side.name)) for side in equality.sides)
+    return (left == right) != equality.negated
 
 
 @dataclass(frozen=True)
@@ -169,7 +176,15 @@ def execute(context: ProblemContext, steps: Sequence[Step]) -> Execution:
             help, true = _why(context, state, grounded_atom, atom.negated, f"before step {g.index}", steps)
             message = f"cannot run: precondition `{shown}` of `{g.action.name}` does not hold"
             findings.append(g.where.finding("TN701", message, atom.span, help, precondition=shown, state=true))
-        if failing:
+        unequal = [e for e in g.action.equalities if not holds_equality(e, values)]
+        for equality in unequal:
+            left, right = (str(values.get(side.name, side.name)) for side in equality.sides)
+            shown = f"{left} {'!=' if equality.negated else '='} {right}"
+            names = f"`{equality.left.name}` and `{equality.right.name}`"
+            help = f"{names} are both `{left}`" if left == right else f"{names} are `{left}` and `{right}`"
+            message = f"cannot run: precondition `{shown}` of `{g.action.name}` does not hold"
+            findings.append(g.where.finding("TN701", message, equality.span, help, precondition=shown, state=[]))
+        if failing or unequal:
             stopped = g.index
             break
         state.apply(((ground(e, values), e.negated) for e in g.action.effect), g.index)

@@ -4,7 +4,8 @@
   problem, so that all problems of a knowledge base share one domain;
 - predicates -> boolean fluents, false unless the problem's `init` says otherwise (closed world);
 - actions -> `InstantaneousAction`s over their object-typed parameters (the others are the
-  LLM's); `not` gives a negative precondition or a delete effect; no `requires` is an action that
+  LLM's); `not` gives a negative precondition or a delete effect; `a = b` an `Equals(a, b)`
+  precondition and `a != b` its `Not` (the export's `:equality`); no `requires` is an action that
   can always run, no `effect` one that changes nothing;
 - constants -> objects of the domain, which actions and methods name and every problem has (the
   export writes them all as the domain's `:constants`);
@@ -82,6 +83,9 @@ class Domain:
             for atom in action.requires:
                 fact = self._fact(atom, params, action.name)
                 up_action.add_precondition(Not(fact) if atom.negated else fact)
+            for equality in action.equalities:
+                same = self._equals(equality, params, action.name)
+                up_action.add_precondition(Not(same) if equality.negated else same)
             for atom in action.effect:
                 up_action.add_effect(self._fact(atom, params, action.name), not atom.negated)
             self.actions[action.name] = up_action
@@ -115,6 +119,15 @@ class Domain:
             return fluent(*(values[arg.name] for arg in atom.args))
         except KeyError as missing:
             raise BackendError(f"{atom.span}: `{owner}` has no object parameter or object {missing}") from None
+
+    def _equals(self, equality: ir.Equality, values: dict[str, Any], owner: str) -> Any:
+        """`Equals` of an (in)equality's two sides, `!=` aside."""
+        from unified_planning.shortcuts import Equals
+
+        try:
+            return Equals(*(values[side.name] for side in equality.sides))
+        except KeyError as missing:
+            raise BackendError(f"{equality.span}: `{owner}` has no object parameter or constant {missing}") from None
 
     def _hierarchy(self) -> Hierarchy:
         from unified_planning.model.htn import Method, Task
