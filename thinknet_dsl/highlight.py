@@ -211,6 +211,8 @@ class TnetLexer(RegexLexer):
         "atoms": [
             (r"not\b", Keyword),
             (_CALL, bygroups(Name.Attribute, Whitespace, Punctuation), "atom-arguments"),
+            # `a = b`, `a != b`: two parameters or constants, not predicates
+            (rf"({_ID})(\s*)(!?=)(\s*)({_ID})", bygroups(Name, Whitespace, Operator, Whitespace, Name)),
             (_ID, Name.Attribute),
             include("punctuation"),
         ],

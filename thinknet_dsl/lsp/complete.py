@@ -229,9 +229,7 @@ def _in_action(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
     if place.statement == "requires" and previous == "=":  # the right side of `a = b` or `a != b`
         return values
     if place.statement in ("requires", "effect") and previous in (place.statement, ",", "not"):
-        # a condition may also be an (in)equality, which starts with a parameter or constant
-        sides = values if place.statement == "requires" and previous != "not" else []
-        return _named(symbols, "predicate") + sides
+        return _named(symbols, "predicate")
     return []
 
 

@@ -24,7 +24,7 @@ syn keyword tnetTodo contained TODO FIXME XXX NOTE
 
 syn match tnetNumber /-\=\<\d\+\>/
 syn match tnetFloat /-\=\%(\<\d\+\.\d*\|\.\d\+\)\%([eE][-+]\=\d\+\)\=\|-\=\<\d\+[eE][-+]\=\d\+\>/
-syn match tnetOperator contained /[|?*+]\|[<>=]=\=/
+syn match tnetOperator contained /[|?*+]\|[<>=]=\=\|!=/
 syn match tnetWildcard contained /\<_\>/
 
 " names by their place: parameters and arguments before `:` or `=`, types after `:`,
