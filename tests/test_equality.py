@@ -298,3 +298,12 @@ def test_verify_on_the_command_line_names_the_failing_inequality(source: Path, t
     line, column = where(ROUND, "from != to")
     assert code == 1 and f"moves.tnet:{line}:{column}: TN701" in output, output
     assert "unified-planning SequentialPlanValidator agrees" in output
+
+
+@pytest.mark.extra("planners")
+def test_the_offline_stand_in_plans_a_run_that_verifies(source: Path, tmp_path: Path) -> None:
+    run = tmp_path / "run.json"
+    code, output = invoke("plan", str(source), "--problem", "round_trip", "--llm", "offline", "-o", str(run))
+    assert code == 0, output
+    code, output = invoke("verify", str(source), str(run), "--problem", "round_trip")
+    assert code == 0 and "is valid" in output, output
