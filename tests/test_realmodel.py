@@ -32,9 +32,10 @@ TNETC = [sys.executable, "-c", "from thinknet_dsl.cli import main; main()"]
 KB = str(ROOT / "examples" / "assembly.tnet")
 #: The calls a desk-lamp run may make: its six nodes, and as many repairs of parameters.
 CALLS = "12"
-#: The calls an evaluation run may make: the root and a level below it (a solar car needs 34 nodes,
-#: which would take the model a quarter of an hour on two cores; bench/real_model.py runs them).
-EVAL_CALLS = "4"
+#: The calls an evaluation run may make: the root and the node below it (a solar car needs 34 nodes,
+#: and Gemma's replies to its PlanAssembly nodes run to a thousand tokens, two minutes a call on two
+#: cores; bench/real_model.py runs more).
+EVAL_CALLS = "2"
 #: llama.cpp's threads: every core this process may use (its default is half).
 THREADS = str(len(os.sched_getaffinity(0)))
 #: The longest the server may take to load the model and answer its first request (s).
