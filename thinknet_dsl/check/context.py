@@ -69,6 +69,11 @@ def param_scope(params: Iterable[ir.Param], constants: Mapping[str, ir.TypeRef] 
     return Scope({**(constants or {}), **{p.name: p.type for p in params}})
 
 
+def bound_scope(scope: Scope, forall: ir.Forall) -> Scope:
+    """`scope` with a `forall`'s bound variables added: the names its body may use."""
+    return Scope({**scope.types, **{v.name: v.type for v in forall.variables}})
+
+
 def object_scope(problem: ir.Problem) -> Scope:
     """A problem's objects by instance name, without expanding counted declarations."""
     plain: dict[str, ir.TypeRef] = {}
@@ -285,6 +290,11 @@ class Context:
         for action in self.kb.actions.values():
             scope, owner = param_scope(action.params, self.constants), f"action `{action.name}`"
             sites += [AtomSite(atom, scope, owner, False) for atom in (*action.requires, *action.effect)]
+            sites += [
+                AtomSite(f.body, bound_scope(scope, f), owner, False)
+                for f in action.foralls
+                if isinstance(f.body, ir.Atom)
+            ]
         for problem in self.kb.problems.values():
             scope, owner = object_scope(problem), f"problem `{problem.name}`"
             sites += [AtomSite(atom, scope, owner, True) for atom in (*problem.init, *problem.goal)]
@@ -292,11 +302,16 @@ class Context:
 
     @cached_property
     def equality_sites(self) -> list[EqualitySite]:
-        return [
-            EqualitySite(equality, param_scope(action.params, self.constants), f"action `{action.name}`")
-            for action in self.kb.actions.values()
-            for equality in action.equalities
-        ]
+        sites: list[EqualitySite] = []
+        for action in self.kb.actions.values():
+            scope, owner = param_scope(action.params, self.constants), f"action `{action.name}`"
+            sites += [EqualitySite(equality, scope, owner) for equality in action.equalities]
+            sites += [
+                EqualitySite(f.body, bound_scope(scope, f), owner)
+                for f in action.foralls
+                if isinstance(f.body, ir.Equality)
+            ]
+        return sites
 
     @cached_property
     def call_sites(self) -> list[CallSite]:

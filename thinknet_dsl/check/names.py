@@ -75,8 +75,8 @@ def undefined_type(ctx: Context) -> Iterator[Diagnostic]:
     ## What it does
     Checks that every parameter type is `text`, `int`, `float`, `bool`, `list[T]` or a
     declared object type (only `list` takes an item type), that every parent type is a
-    declared object type, and that every constant and every object of a problem has a declared
-    object type.
+    declared object type, and that every constant, every variable a `forall` binds and every
+    object of a problem has a declared object type.
 
     ## Why is this bad?
     An unknown type cannot be exported to PDDL, shown to the LLM or checked against
@@ -101,6 +101,12 @@ def undefined_type(ctx: Context) -> Iterator[Diagnostic]:
                 yield Diagnostic("TN202", found[0], span_of(ref, param), help=found[1])
             ref = ref.item
     named = [(f"`{t.name}`", t.parent) for t in kb.types.values() if t.parent]
+    named += [
+        (f"`forall` variable `{v.name}`", v.type)
+        for action in kb.actions.values()
+        for forall in action.foralls
+        for v in forall.variables
+    ]
     named += [(f"constant `{c.name}`", c.type) for c in kb.constants.values()]
     named += [(f"object `{o.name}`", o.type) for p in kb.problems.values() for o in p.objects if not o.constant]
     for what, ref in named:
@@ -466,8 +472,9 @@ def constant_clash(ctx: Context) -> Iterator[Diagnostic]:
     """A parameter or a problem's object has the name of a domain constant.
 
     ## What it does
-    Checks that no parameter of an action or task and no object of a problem (counted ones
-    included: `screw_2` of `screw: part[4]`) is named like a `constant`.
+    Checks that no parameter of an action or task, no variable of an action's `forall` and no
+    object of a problem (counted ones included: `screw_2` of `screw: part[4]`) is named like a
+    `constant`.
 
     ## Why is this bad?
     A constant is an object of every problem and a name every action and task may use; a
@@ -498,6 +505,15 @@ def constant_clash(ctx: Context) -> Iterator[Diagnostic]:
                     f"parameter `{param.name}` of `{word.name}` has the name of a constant",
                     param.span,
                     help=f"rename the parameter; the constant is declared at {constants[param.name].span}",
+                )
+    for action in ctx.kb.actions.values():
+        for variable in (v for f in action.foralls for v in f.variables):
+            if variable.name in constants:
+                yield Diagnostic(
+                    "TN212",
+                    f"`forall` variable `{variable.name}` of `{action.name}` has the name of a constant",
+                    variable.span,
+                    help=f"rename the variable; the constant is declared at {constants[variable.name].span}",
                 )
     for problem in ctx.kb.problems.values():
         counted = object_scope(problem)

@@ -330,7 +330,8 @@ def unused_parameter(ctx: Context) -> Iterator[Diagnostic]:
 
     ## What it does
     Reports object-typed parameters of an action that no `requires`, `effect` or `skill`
-    argument uses, and of a task that no call in its sequences passes on. Parameters of
+    argument uses, and of a task that no call in its sequences passes on, and each variable of
+    an action's `forall` that its condition does not name. Parameters of
     type `text`, `int`, `float`, `bool` and lists are exempt: the LLM reads them.
 
     ## Why is this bad?
@@ -352,6 +353,16 @@ def unused_parameter(ctx: Context) -> Iterator[Diagnostic]:
     for action in kb.actions.values():
         names = used[action.name] = {a.name for atom in (*action.requires, *action.effect) for a in atom.args}
         names.update(side.name for equality in action.equalities for side in equality.sides)
+        for forall in action.foralls:
+            in_body = {v.name for v in _condition_names(forall.body)}
+            names.update(in_body)
+            for variable in (v for v in forall.variables if v.name not in in_body):
+                yield Diagnostic(
+                    "TN308",
+                    f"`forall` variable `{variable.name}` of `{action.name}` is used by no name of its condition",
+                    variable.span,
+                    help="use it in the condition after the `forall(...)`, or remove it",
+                )
         skill_args = action.skill.args if action.skill else ()
         names.update(a.value.name for a in skill_args if isinstance(a.value, ir.ObjectValue))
     for name, words in ctx.pattern_words.items():
@@ -366,6 +377,10 @@ def unused_parameter(ctx: Context) -> Iterator[Diagnostic]:
                 params[unused].span,
                 help="use it, or remove it",
             )
+
+
+def _condition_names(condition: ir.Atom | ir.Equality) -> tuple[ir.ObjectValue, ...]:
+    return condition.args if isinstance(condition, ir.Atom) else condition.sides
 
 
 @rule("TN309")

@@ -245,7 +245,9 @@ _TEXTS: dict[str, str] = {
         ## What it does
         Reports a name declared twice in one namespace (types, predicates, task words — actions
         and tasks share one —, planners, robots, problems, examples, tests), also across imported
-        files. The first declaration wins; the message says where it is.
+        files. The first declaration wins; the message says where it is. A variable of an
+        action's `forall` is reported so too when the action has a parameter of its name or the
+        `forall` binds it twice.
     """,
     "TN211": """
         ## What it does

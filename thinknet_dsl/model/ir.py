@@ -146,8 +146,21 @@ class Equality(Node):
         return f"{self.left.name} {'!=' if self.negated else '='} {self.right.name}"
 
 
-#: What a precondition may state: an atom of the state or an (in)equality of objects.
-Condition = Atom | Equality
+class Forall(Node):
+    """`forall(x: t, ...) body`: `body` (an atom, `not` atom or (in)equality) holds for every
+    object of each bound variable's type, the other names of `body` bound by the step."""
+
+    variables: tuple[Param, ...]
+    body: Atom | Equality
+
+    def __str__(self) -> str:
+        bound = ", ".join(f"{v.name}: {v.type}" for v in self.variables)
+        return f"forall({bound}) {self.body}"
+
+
+#: What a precondition may state: an atom of the state, an (in)equality of objects, or a
+#: universal condition over the objects of a type.
+Condition = Atom | Equality | Forall
 
 
 # ----------------------------------------------------------------------------- patterns
@@ -211,6 +224,8 @@ class Action(Node):
     requires: tuple[Atom, ...] = ()
     #: the `=` and `!=` of `requires`, in source order
     equalities: tuple[Equality, ...] = ()
+    #: the `forall` conditions of `requires`, in source order
+    foralls: tuple[Forall, ...] = ()
     effect: tuple[Atom, ...] = ()
     skill: SkillBinding | None = None
 

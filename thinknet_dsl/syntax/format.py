@@ -304,6 +304,15 @@ def _equalities(equalities: Iterable[ir.Equality], spell: _Spell) -> list[str]:
     return [f"{spell(e.left.name)} {'!=' if e.negated else '='} {spell(e.right.name)}" for e in equalities]
 
 
+def _foralls(foralls: Iterable[ir.Forall], spell: _Spell) -> list[str]:
+    out = []
+    for forall in foralls:
+        body = forall.body
+        (shown,) = _atoms([body], spell) if isinstance(body, ir.Atom) else _equalities([body], spell)
+        out.append(f"forall({', '.join(map(_param, forall.variables))}) {shown}")
+    return out
+
+
 def _braced(items: list[str], separator: str = ",", before: str = "") -> str | _List:
     """`before{ items }`, or `before{}` without items."""
     return _List(items, f"{before}{{ ", " }", separator) if items else f"{before}{{}}"
@@ -502,8 +511,13 @@ def _constant(decl: ir.Constant, spell: _Spell) -> str:
 
 def _action(decl: ir.Action, spell: _Spell) -> str:
     statements: _Statements = []
-    if decl.requires or decl.equalities:
-        statements.append(("requires", _List(_atoms(decl.requires, spell) + _equalities(decl.equalities, spell))))
+    conditions = [
+        *_atoms(decl.requires, spell),
+        *_equalities(decl.equalities, spell),
+        *_foralls(decl.foralls, spell),
+    ]
+    if conditions:
+        statements.append(("requires", _List(conditions)))
     if decl.effect:
         statements.append(("effect", _List(_atoms(decl.effect, spell))))
     if decl.skill:

@@ -296,6 +296,15 @@ class _Builder(Transformer):
     def not_equal(self, left: ir.ObjectValue, right: ir.ObjectValue) -> ir.Equality:
         return ir.Equality(left=left, right=right, negated=True, span=self._span(left, right))
 
+    def bound(self, name: Token, type_: ir.TypeRef) -> ir.Param:
+        return ir.Param(name=str(name), type=type_, span=self._span(name, type_))
+
+    def forall(self, keyword: Token, *items: ir.Param | ir.Atom | ir.Equality | None) -> ir.Forall:
+        *variables, body = (item for item in items if item is not None)
+        assert isinstance(body, ir.Atom | ir.Equality)
+        bound = tuple(v for v in variables if isinstance(v, ir.Param))
+        return ir.Forall(variables=bound, body=body, span=self._span(keyword, body))
+
     def conditions(self, *items: ir.Condition | None) -> tuple[ir.Condition, ...]:
         return tuple(c for c in items if c is not None)
 
@@ -458,16 +467,35 @@ class _Builder(Transformer):
         conditions = [c for s in self._all(body, "requires") for c in s.value]
         effect = [a for s in self._all(body, "effect") for a in s.value]
         skill = found.get("skill")
+        for forall in (c for c in conditions if isinstance(c, ir.Forall)):
+            self._bound_once(forall, params or ())
         return ir.Action(
             name=str(name),
             params=params or (),
             doc=self._doc(docs, body),
             requires=tuple(c for c in conditions if isinstance(c, ir.Atom)),
             equalities=tuple(c for c in conditions if isinstance(c, ir.Equality)),
+            foralls=tuple(c for c in conditions if isinstance(c, ir.Forall)),
             effect=tuple(effect),
             skill=skill.value if skill else None,
             span=self._span(name),
         )
+
+    def _bound_once(self, forall: ir.Forall, params: tuple[ir.Param, ...]) -> None:
+        """TN205 for a `forall` variable named like a parameter or an earlier variable of it."""
+        seen = {p.name: ("parameter", p) for p in params}
+        for variable in forall.variables:
+            if variable.name in seen:
+                what, first = seen[variable.name]
+                self.diagnostics.append(
+                    Diagnostic(
+                        "TN205",
+                        f"`forall` variable `{variable.name}` is declared twice (the {what} at {first.span})",
+                        variable.span,
+                        help="give the variable a name of its own",
+                    )
+                )
+            seen.setdefault(variable.name, ("variable", variable))
 
     def task_decl(
         self, docs: str | None, name: Token, params: tuple[ir.Param, ...] | None, *body: _Statement
