@@ -275,7 +275,8 @@ _TEXTS: dict[str, str] = {
         the atom in the action. The help line shows the true atoms of the same predicate and
         the actions that add them (for a `not` atom: since which step it has been true). An
         `a = b` or `a != b` that the step's objects break is reported so too, with the objects
-        its two sides are bound to.
+        its two sides are bound to, and a `forall` with the first objects of the problem for
+        which its condition does not hold (and why, as for an atom).
 
         ## Why is this bad?
         The robot would try an action whose preconditions are not met; later steps are not run.

@@ -63,12 +63,14 @@ def describe(symbol: Symbol, node: ir.Node, symbols: SymbolIndex) -> str:
     head = [signature(node)]
     parts: list[str] = []
     if isinstance(node, ir.Action):
-        requires = (*node.requires, *node.equalities)
+        requires = (*node.requires, *node.equalities, *node.foralls)
         head += [f"  requires {_atoms(requires)}"] if requires else []
         head += [f"  effect   {_atoms(node.effect)}"] if node.effect else []
     if isinstance(node, ir.Task):
         head += [f"  sequence {format_pattern(p)}" for p in node.sequences]
-    if isinstance(node, ir.Param):
+    if isinstance(node, ir.Param) and symbol.scope.startswith("forall "):
+        head[0] = f"(`forall` variable in {symbol.scope.split(' ')[1]}) {head[0]}"
+    elif isinstance(node, ir.Param):
         owner = symbol.scope.split(" ", 1)[-1]
         head[0] = f"(parameter of {owner}) {head[0]}"
         parts.append(node.description)

@@ -70,6 +70,11 @@ def problem_scope(name: str) -> str:
     return f"problem {name}"
 
 
+def forall_scope(action: str, index: int) -> str:
+    """The scope of the variables of an action's `index`-th (0-based) `forall`."""
+    return f"forall {action} {index}"
+
+
 def object_symbol(value: ir.ObjectValue, problem: str) -> tuple[Symbol, str]:
     """The object a value names and the name as written: `bowl[2]` (read as `bowl_2`) names `bowl`."""
     span = value.span
@@ -159,6 +164,15 @@ class _Indexer:
         self.atoms((*decl.requires, *decl.effect), scope)
         for side in (side for equality in decl.equalities for side in equality.sides):
             self.value(side, scope)
+        for number, forall in enumerate(decl.foralls):
+            bound = forall_scope(decl.name, number)
+            self.params(forall.variables, bound)
+            body = forall.body
+            if isinstance(body, ir.Atom):
+                self.use(Symbol("predicate", body.predicate), body.span)
+            bound_names = {v.name for v in forall.variables}
+            for value in body.args if isinstance(body, ir.Atom) else body.sides:
+                self.value(value, bound if value.name in bound_names else scope)
         if decl.skill is not None:
             for arg in decl.skill.args:
                 if isinstance(arg.value, ir.ObjectValue):

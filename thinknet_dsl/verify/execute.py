@@ -1,8 +1,9 @@
 """Running a flat plan against a problem with STRIPS semantics, reporting at the `.tnet` source.
 
 The initial state is the problem's `init`, closed-world (what it does not say is false). A step
-runs when every atom of its action's `requires` holds (a `not` atom when it is false) and each of
-its `a = b` and `a != b` holds for the objects the step binds; then the
+runs when every atom of its action's `requires` holds (a `not` atom when it is false), each of
+its `a = b` and `a != b` holds for the objects the step binds, and each `forall` holds for every
+object of the problem of each bound variable's type (subtypes and constants included); then the
 action's negative effects are removed and its positive effects added, in that order. After the
 last step every `goal` atom must hold. The first step that cannot run ends the run: the report
 names it (1-based, with its call), each failing precondition grounded with the step's objects,
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from itertools import product
 
 from thinknet_dsl.base.suggest import did_you_mean
 from thinknet_dsl.model import ir
@@ -41,6 +43,43 @@ def holds_equality(equality: ir.Equality, values: Mapping[str, JSON]) -> bool:
     """Whether `a = b` (or `a != b`) holds for the objects `values` bind; constants stand for themselves."""
     left, right = (str(values.get(side.name, side.name)) for side in equality.sides)
     return (left == right) != equality.negated
+
+
+def show_equality(equality: ir.Equality, values: Mapping[str, JSON]) -> tuple[str, str]:
+    """An (in)equality grounded with `values`, and a help line naming what its sides are bound to."""
+    left, right = (str(values.get(side.name, side.name)) for side in equality.sides)
+    names = f"`{equality.left.name}` and `{equality.right.name}`"
+    help = f"{names} are both `{left}`" if left == right else f"{names} are `{left}` and `{right}`"
+    return f"{left} {'!=' if equality.negated else '='} {right}", help
+
+
+def show_forall(forall: ir.Forall, values: Mapping[str, JSON]) -> str:
+    """A `forall` with the step's objects for the names it does not bind."""
+    bound = {v.name for v in forall.variables}
+    outer = {name: value for name, value in values.items() if name not in bound}
+    body = forall.body
+    if isinstance(body, ir.Atom):
+        shown = f"{'not ' if body.negated else ''}{show_atom(ground(body, outer))}"
+    else:
+        shown = show_equality(body, outer)[0]
+    return f"forall({', '.join(f'{v.name}: {v.type}' for v in forall.variables)}) {shown}"
+
+
+def _counterexample(forall: ir.Forall, values: Mapping[str, JSON], objects: Objects, state: _State) -> dict[str, str]:
+    """The first objects (in the problem's order) for a `forall`'s variables under which its body
+    does not hold, or `{}` when it holds for all of them."""
+    names = [v.name for v in forall.variables]
+    body = forall.body
+    for chosen in product(*(objects.of_type(v.type.name) for v in forall.variables)):
+        binding = dict(zip(names, chosen, strict=True))
+        inner = {**values, **binding}
+        if isinstance(body, ir.Atom):
+            holds = state.holds(ground(body, inner), body.negated)
+        else:
+            holds = holds_equality(body, inner)
+        if not holds:
+            return binding
+    return {}
 
 
 @dataclass(frozen=True)
@@ -178,13 +217,28 @@ def execute(context: ProblemContext, steps: Sequence[Step]) -> Execution:
             findings.append(g.where.finding("TN701", message, atom.span, help, precondition=shown, state=true))
         unequal = [e for e in g.action.equalities if not holds_equality(e, values)]
         for equality in unequal:
-            left, right = (str(values.get(side.name, side.name)) for side in equality.sides)
-            shown = f"{left} {'!=' if equality.negated else '='} {right}"
-            names = f"`{equality.left.name}` and `{equality.right.name}`"
-            help = f"{names} are both `{left}`" if left == right else f"{names} are `{left}` and `{right}`"
+            shown, help = show_equality(equality, values)
             message = f"cannot run: precondition `{shown}` of `{g.action.name}` does not hold"
             findings.append(g.where.finding("TN701", message, equality.span, help, precondition=shown, state=[]))
-        if failing or unequal:
+        broken = 0
+        for forall in g.action.foralls:
+            if not (binding := _counterexample(forall, values, context.objects, state)):
+                continue
+            broken += 1
+            shown = show_forall(forall, values)
+            inner = {**values, **binding}
+            chosen = ", ".join(f"`{name}` = `{value}`" for name, value in binding.items())
+            body, true = forall.body, []
+            if isinstance(body, ir.Atom):
+                atom = ground(body, inner)
+                help, true = _why(context, state, atom, body.negated, f"before step {g.index}", steps)
+            else:
+                help = show_equality(body, inner)[1]
+            message = f"cannot run: precondition `{shown}` of `{g.action.name}` does not hold for {chosen}"
+            findings.append(
+                g.where.finding("TN701", message, forall.span, help, precondition=shown, state=true, objects=binding)
+            )
+        if failing or unequal or broken:
             stopped = g.index
             break
         state.apply(((ground(e, values), e.negated) for e in g.action.effect), g.index)

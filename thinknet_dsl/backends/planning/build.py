@@ -5,7 +5,8 @@
 - predicates -> boolean fluents, false unless the problem's `init` says otherwise (closed world);
 - actions -> `InstantaneousAction`s over their object-typed parameters (the others are the
   LLM's); `not` gives a negative precondition or a delete effect; `a = b` an `Equals(a, b)`
-  precondition and `a != b` its `Not` (the export's `:equality`); no `requires` is an action that
+  precondition and `a != b` its `Not` (the export's `:equality`); `forall(x: t) c` a `Forall`
+  over `Variable`s of the bound types (`:universal-preconditions`); no `requires` is an action that
   can always run, no `effect` one that changes nothing;
 - constants -> objects of the domain, which actions and methods name and every problem has (the
   export writes them all as the domain's `:constants`);
@@ -86,6 +87,8 @@ class Domain:
             for equality in action.equalities:
                 same = self._equals(equality, params, action.name)
                 up_action.add_precondition(Not(same) if equality.negated else same)
+            for forall in action.foralls:
+                up_action.add_precondition(self._forall(forall, params, action.name))
             for atom in action.effect:
                 up_action.add_effect(self._fact(atom, params, action.name), not atom.negated)
             self.actions[action.name] = up_action
@@ -128,6 +131,17 @@ class Domain:
             return Equals(*(values[side.name] for side in equality.sides))
         except KeyError as missing:
             raise BackendError(f"{equality.span}: `{owner}` has no object parameter or constant {missing}") from None
+
+    def _forall(self, forall: ir.Forall, values: dict[str, Any], owner: str) -> Any:
+        """`Forall` over the bound variables of the condition its body states."""
+        from unified_planning.shortcuts import Forall, Not, Variable
+
+        variables = [Variable(v.name, self._param_type(v, owner)) for v in forall.variables]
+        inner = {**values, **{v.name: v for v in variables}}
+        body = forall.body
+        build = self._fact if isinstance(body, ir.Atom) else self._equals
+        condition = build(body, inner, owner)  # type: ignore[arg-type]
+        return Forall(Not(condition) if body.negated else condition, *variables)
 
     def _hierarchy(self) -> Hierarchy:
         from unified_planning.model.htn import Method, Task

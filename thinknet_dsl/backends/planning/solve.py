@@ -77,6 +77,14 @@ def planners(hierarchical: bool) -> list[str]:
     return found
 
 
+#: The `.tnet` construct behind a unified-planning problem feature a planner may lack.
+_SAID_BY = {
+    "UNIVERSAL_CONDITIONS": " (a `forall` in an action's `requires`)",
+    "EQUALITIES": " (an `=` or `!=` in an action's `requires`)",
+    "NEGATIVE_CONDITIONS": " (a `not` atom in an action's `requires`)",
+}
+
+
 def _choose(name: str | None, hierarchical: bool, problem_kind: Any) -> str:
     """The name of the engine to run, refusing one that is unknown or cannot solve this kind of problem."""
     factory = _factory()
@@ -95,7 +103,11 @@ def _choose(name: str | None, hierarchical: bool, problem_kind: Any) -> str:
         )
     if not engine.supports(problem_kind):
         missing = sorted(set(problem_kind.features) - set(engine.supported_kind().features))
-        raise PlannerChoiceError(f"`{name}` cannot solve this problem: it lacks {', '.join(missing).lower()}")
+        lacks = ", ".join(f"{f.lower()}{_SAID_BY.get(f, '')}" for f in missing)
+        others = [other for other in fitting if other != name and factory.engine(other).supports(problem_kind)]
+        hint = f"; planners that can: {', '.join(others)}" if others else ""
+        flat = "; solve with --flat instead" if hierarchical and not others else ""
+        raise PlannerChoiceError(f"`{name}` cannot solve this problem: it lacks {lacks}{hint}{flat}")
     return name
 
 
