@@ -139,8 +139,7 @@ class Domain:
         variables = [Variable(v.name, self._param_type(v, owner)) for v in forall.variables]
         inner = {**values, **{v.name: v for v in variables}}
         body = forall.body
-        build = self._fact if isinstance(body, ir.Atom) else self._equals
-        condition = build(body, inner, owner)  # type: ignore[arg-type]
+        condition = self._fact(body, inner, owner) if isinstance(body, ir.Atom) else self._equals(body, inner, owner)
         return Forall(Not(condition) if body.negated else condition, *variables)
 
     def _hierarchy(self) -> Hierarchy:
