@@ -51,6 +51,11 @@ task Plan(plan: text "a parameter called plan", goal: bool = false "a flag", rat
   clarify  plan "say \\\\ what"
 }
 
+/// Wait until every other thing is ready.
+action Wait(item: thing "what waits") {
+  requires ready(item), forall(other: thing, more: thing) not ready(other)
+}
+
 manager Plan {
   model    "gpt-4o"
   template "prompts/manager.j2"
@@ -103,7 +108,7 @@ _TASK_WORD_PLACES = {
 _NAME_ROLES = {
     **dict.fromkeys(_TASK_WORD_PLACES, "task word"),
     **dict.fromkeys(["predicate_decl", "atom"], "predicate"),
-    **dict.fromkeys(["param", "clarify_stmt", "keyword_arg", "input_stmt/property"], "parameter"),
+    **dict.fromkeys(["param", "bound", "clarify_stmt", "keyword_arg", "input_stmt/property"], "parameter"),
     **dict.fromkeys(["type_decl/ref", "type_decl/list", "type_ref", "object_decl/ref", "constant_decl/ref"], "type"),
 }
 _TOKEN_ROLES = {

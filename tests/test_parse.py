@@ -275,7 +275,7 @@ def test_unexpected_token_says_what_was_expected() -> None:
     assert diagnostic.code == "TN101"
     assert (diagnostic.span.line, diagnostic.span.column) == (3, 1)
     assert "`}`" in diagnostic.message
-    assert diagnostic.help == "expected `not`, a name"
+    assert diagnostic.help == "expected `forall`, `not`, a name"
 
 
 @pytest.mark.parametrize(

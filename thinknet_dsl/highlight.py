@@ -210,6 +210,8 @@ class TnetLexer(RegexLexer):
         ],
         "atoms": [
             (r"not\b", Keyword),
+            # `forall(x: t, ...)`: the variables it binds, like parameters
+            (r"(forall)(\s*)(\()", bygroups(Keyword, Whitespace, Punctuation), "parameters"),
             (_CALL, bygroups(Name.Attribute, Whitespace, Punctuation), "atom-arguments"),
             # `a = b`, `a != b`: two parameters or constants, not predicates
             (rf"({_ID})(\s*)(!?=)(\s*)({_ID})", bygroups(Name, Whitespace, Operator, Whitespace, Name)),

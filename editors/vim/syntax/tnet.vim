@@ -18,7 +18,7 @@ syn keyword tnetExpectation contained solvable reached plan equals steps expands
 " `contains` is an argument of :syn keyword, so it is a match
 syn match tnetExpectation contained /\<contains\>/
 syn keyword tnetStatement for
-syn keyword tnetOperatorWord contained not
+syn keyword tnetOperatorWord contained not forall
 syn keyword tnetBoolean true false
 syn keyword tnetTodo contained TODO FIXME XXX NOTE
 
