@@ -268,6 +268,19 @@ def test_verify_stops_at_a_step_whose_forall_fails_naming_the_object(kb: ir.Know
 
 
 @pytest.mark.extra("planners")
+def test_a_forall_ranges_over_the_constants_of_its_type_too(tmp_path: Path) -> None:
+    changed = DEPOT.replace("constant depot: place\n", "constant depot: place\nconstant spare: package\n")
+    changed = changed.replace("at(b, depot)\n", "at(b, depot), at(spare, depot)\n")
+    path = tmp_path / "kb.tnet"
+    path.write_text(changed, encoding="utf-8")
+    kb = compile_file(path).kb
+    report = verify(ProblemContext(kb, kb.problems["two_parcels"]), plan(LOAD_A, LOAD_B, CLOSE))
+    (finding,) = report.findings
+    assert finding.step == 3 and finding.diagnostic.message.endswith("does not hold for `p` = `spare`")
+    assert report.cross.valid is False
+
+
+@pytest.mark.extra("planners")
 def test_verify_names_the_other_object_of_an_equality_forall(tmp_path: Path) -> None:
     # `Close` by the only truck there is: with a second truck, `u = t` fails for it
     changed = DEPOT.replace('action Close(l: place "the place to close") {', "action Close(l: place, t: truck) {")
