@@ -323,3 +323,12 @@ def test_solve_and_verify_on_the_command_line(source: Path, tmp_path: Path) -> N
     assert code == 0 and "is valid" in output, output
     code, output = invoke("solve", str(source), "--problem", "two_parcels", "--hierarchical")
     assert code != 0 and "universal_conditions (a `forall` in an action's `requires`)" in output, output
+
+
+@pytest.mark.extra("planners")
+def test_the_offline_stand_in_plans_a_run_that_verifies(source: Path, tmp_path: Path) -> None:
+    run = tmp_path / "run.json"
+    code, output = invoke("plan", str(source), "--problem", "two_parcels", "--llm", "offline", "-o", str(run))
+    assert code == 0, output
+    code, output = invoke("verify", str(source), str(run), "--problem", "two_parcels")
+    assert code == 0 and "is valid" in output and "all 3 steps run" in output, output
