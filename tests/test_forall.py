@@ -17,6 +17,7 @@ from click.testing import CliRunner
 from thinknet_dsl.backends.planning.solve import PlannerChoiceError, solve
 from thinknet_dsl.cli import main
 from thinknet_dsl.compiler import compile_file
+from thinknet_dsl.lsp.complete import complete
 from thinknet_dsl.lsp.describe import describe
 from thinknet_dsl.lsp.index import Symbol, SymbolIndex, index_module
 from thinknet_dsl.model import ir
@@ -200,6 +201,24 @@ def test_the_index_and_hover_see_a_forall() -> None:
     assert f"  requires {FORALL}\n" in hover
     shown = describe(variable.symbol, symbols.node(variable.symbol), symbols)
     assert "(`forall` variable in Close) p: package" in shown
+
+
+def test_completion_offers_types_in_the_binder_and_the_variables_in_the_condition_only() -> None:
+    module = parse_text(DEPOT, "depot.tnet").module
+    symbols = SymbolIndex([module], [index_module(module)])
+    start = DEPOT.index(FORALL)
+
+    def labels(text: str, offset: int) -> set[str]:
+        return {c.label for c in complete(text, offset, symbols)}
+
+    assert labels(DEPOT, start + len("forall(p: ")) == {"package", "place", "truck"}
+    assert labels(DEPOT, start + len("forall(")) == set()  # a variable is a new name
+    body = labels(DEPOT, start + len("forall(p: package) "))
+    assert {"at", "closed", "p", "l", "depot"} <= body
+    assert labels(DEPOT, start + len("forall(p: package) not at(")) == {"p", "l", "depot"}
+    # the next condition of `requires` binds no `p`
+    after = DEPOT.replace(FORALL, f"{FORALL}, at(")
+    assert labels(after, after.index(FORALL) + len(FORALL) + len(", at(")) == {"l", "depot"}
 
 
 # ----------------------------------------------------------------------------- PDDL and HDDL

@@ -77,6 +77,10 @@ class _Place:
     objects: list[str] = field(default_factory=list)
     #: The task of an example, the problem of a test.
     target: str | None = None
+    #: The variables of the `forall` of `requires` the cursor is in (its binder or its condition).
+    bound: list[str] = field(default_factory=list)
+    #: Whether the last token closed a `forall`'s variables: its condition comes next.
+    after_binder: bool = False
 
     @property
     def braces(self) -> int:
@@ -122,6 +126,7 @@ def _scan(text: str) -> _Place | None:
 
 def _step(place: _Place, kind: str, token: str, adjacent: bool) -> None:
     previous = place.previous[1]
+    place.after_binder = False
     if place.decl is None:
         place.decl = token
         return
@@ -133,13 +138,17 @@ def _step(place: _Place, kind: str, token: str, adjacent: bool) -> None:
         return
     if token in _OPENING and kind == "punct":
         if place.stack and place.stack[-1].char == _OPENING[token]:
-            place.stack.pop()
+            place.after_binder = place.stack.pop().callee == "forall" and place.statement == "requires"
         place.closed = place.body_opened and not place.stack
         return
     if kind != "name":
         if token == ":" and place.statement == "objects" and place.braces == 2 and previous:
             place.objects.append(previous)
+        if token == "," and place.braces == 1 and place.call is None:  # the next condition binds none
+            place.bound.clear()
         return
+    if place.call and place.call.callee == "forall" and place.statement == "requires" and previous in ("(", ","):
+        place.bound.append(token)
     if place.decl in ("task", "action", "predicate") and _in_params(place) and previous in ("(", ","):
         place.params.append(token)
     in_body_statement = place.braces == 1 and place.call is None
@@ -222,8 +231,12 @@ def _in_task(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
 
 
 def _in_action(symbols: SymbolIndex, place: _Place) -> list[Candidate]:
-    values = _plain(place.params, "param") + _named(symbols, "constant")
+    values = _plain([*place.params, *place.bound], "param") + _named(symbols, "constant")
     previous = place.previous[1]
+    if place.call and place.call.callee == "forall" and place.statement == "requires":
+        return _types(symbols, builtins=False) if previous == ":" else []  # a variable is a new name
+    if place.after_binder:  # a `forall`'s condition: an atom or a comparison
+        return _named(symbols, "predicate") + values
     if place.call:
         return values if place.statement in ("requires", "effect", "skill") else []
     if place.statement == "requires" and previous == "=":  # the right side of `a = b` or `a != b`
