@@ -194,6 +194,11 @@ def test_the_index_and_hover_see_a_forall() -> None:
     assert variable.definition and variable.symbol.name == "p"
     body_p = symbols.at("depot.tnet", line, column + len("forall(p: package) not at("))
     assert body_p.symbol == variable.symbol and not body_p.definition  # the variable, not `Load`'s `p`
+    # renaming the variable renames its two places, not `Load`'s parameter `p`
+    assert [(o.span.line, o.span.column) for o in symbols.occurrences(variable.symbol)] == [
+        (line, column + len("forall(")),
+        (line, column + len("forall(p: package) not at(")),
+    ]
     body_l = symbols.at("depot.tnet", line, column + len("forall(p: package) not at(p, "))
     assert body_l.symbol == Symbol("param", "l", "word Close")
     assert symbols.at("depot.tnet", line, column + len("forall(p: package) not ")).symbol == Symbol("predicate", "at")
