@@ -45,7 +45,7 @@ task Forever {
 }
 
 problem bench {
-  objects { shade: part aka "lamp shade"; s: screw[2]; hammer: tool; }
+  objects { shade: part aka "lamp shade"; s: screw[2] aka "small screw"; hammer: tool; }
 }
 """
 
@@ -142,7 +142,7 @@ def test_problem_restricts_objects_to_its_names_aliases_and_subtypes(shop):
     check = validator(shop, "Assemble", "bench")
     for name in ("shade", "lamp shade", "s_1", "s_2"):
         assert check.is_valid(reply(with_params(PICK, p=name), DRIVE)), name
-    for name in ("hammer", "ghost", "s", "s_3"):
+    for name in ("hammer", "ghost", "s", "s_3", "small screw"):  # a counted group's alias is no one object
         assert not check.is_valid(reply(with_params(PICK, p=name), DRIVE)), name
     assert not check.is_valid(reply(PICK, with_params(DRIVE, s="shade")))
     assert check.is_valid(reply(PICK, with_params(DRIVE, s="s_2")))

@@ -58,13 +58,15 @@ class ReplySchemas:
         self._automata: dict[str, patterns.Automaton] = {}
 
     def choices(self, type_name: str) -> list[str]:
-        """Names and aliases of the problem's objects of type `type_name` or a subtype."""
+        """Names and aliases of the problem's objects of type `type_name` or a subtype; a counted
+        group's aliases (`wheel: part[4] "plastic tyre"`) stand for all its copies, not one, and are left out."""
         if type_name not in self._choices:
             found: dict[str, None] = {}
             for name, decl in self.problem.instances().items():
                 if self.kb.is_subtype(decl.type.name, type_name):
                     found[name] = None
-                    found.update(dict.fromkeys(decl.aliases))
+                    if decl.count is None:
+                        found.update(dict.fromkeys(decl.aliases))
             self._choices[type_name] = list(found)
         return self._choices[type_name]
 
