@@ -146,14 +146,22 @@ def _record(run: dict, record_property) -> list[dict]:
     return rows
 
 
-def _constructed(run: dict) -> None:
-    """What decoding under the node's schema or grammar guarantees: every reply JSON, every node's
-    first reply fitting its task's patterns and nesting rules, nothing failed."""
+def _constructed(run: dict, *, all_finished: bool = False) -> None:
+    """What decoding under the node's schema or grammar guarantees of every reply the model finished:
+    JSON, and every node's first reply fitting its task's patterns and nesting rules; a reply cut at
+    the token cap is refused, never accepted half; no call failed. `all_finished`: no reply was cut."""
     assert not run["failures"], run["failures"]  # no HTTP error, no timeout, no reply without text
+    finished = {}
     for exchange in run["exchanges"]:
-        assert _parses(exchange["reply"]["text"]), exchange["reply"]["text"]
-        assert exchange["reply"]["usage"]["prompt_tokens"] > 0 and exchange["reply"]["usage"]["completion_tokens"] > 0
-    asked = list(_asked(run["tree"]))
+        reply = exchange["reply"]
+        assert reply["usage"]["prompt_tokens"] > 0 and reply["usage"]["completion_tokens"] > 0
+        finished[exchange["id"]] = reply["meta"].get("finish_reason") != "length"
+        if finished[exchange["id"]]:
+            assert _parses(reply["text"]), reply["text"]
+        else:
+            assert not exchange["accepted"] and "cut off at the token cap" in json.dumps(exchange["findings"])
+    assert not all_finished or all(finished.values()), [e["reply"]["meta"] for e in run["exchanges"]]
+    asked = [node for node in _asked(run["tree"]) if finished[node["exchanges"][0]]]
     assert asked
     assert [n["task"] for n in asked if not n["format_ok"]] == [], [n["findings"] for n in asked]
 
@@ -187,6 +195,6 @@ def test_plan_through_llama_cpp_server(server: str, tmp_path: Path, record_prope
     # dialect; `--timeout`: a call takes 10-60 s on 2 busy cores, and the server answers one at a time
     done, run = _plan(tmp_path, "--llm", "openai:gemma", "--timeout", "600", env={"TNETC_LLM_BASE_URL": server})
     _record(run, record_property)
-    _constructed(run)
+    _constructed(run, all_finished=True)  # every reply whole: 100 % format success at the first attempt
     said = [line for line in done.stderr.splitlines() if "refused json_schema" in line]
     assert len(said) == 1 and "json_object+schema" in said[0], done.stderr  # fell back once, said so once

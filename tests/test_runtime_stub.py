@@ -102,6 +102,18 @@ def test_an_unknown_task_word_is_repaired_on_retry(shop: ir.KnowledgeBase) -> No
     assert stub.requests[0].body["response_format"]["type"] == "json_schema"
 
 
+def test_a_reply_cut_off_at_the_token_cap_is_refused_though_json_repair_would_close_it(shop: ir.KnowledgeBase) -> None:
+    two = seq(("Mount", {"p": "shade", "onto": "base"}), ("Mount", {"p": "arm", "onto": "base"}))
+    cut = two[: two.index('{"action": "Mount"', 25)]  # one whole step, then the cap: closed, it would be valid
+    script = [reply(cut, finish_reason="length"), reply(two), reply(MOUNT_CHILDREN), reply(MOUNT_CHILDREN)]
+    with OpenAIStub(script) as stub:
+        run = run_with(shop, stub)
+    first, second = run.exchanges[0], run.exchanges[1]
+    assert not first.accepted and "cut off at the token cap" in str(first.findings[0])
+    assert str(first.findings[0]) in second.messages[2]["content"]  # the repair prompt says why
+    assert second.accepted and [c.parameters["p"] for c in run.tree[0].children] == ["shade", "arm"]
+
+
 def test_an_ungrounded_object_fails_after_the_retries_with_located_findings(shop: ir.KnowledgeBase) -> None:
     bad = seq(("Mount", {"p": "lampshade_2", "onto": "base"}))
     with OpenAIStub(default=reply(bad)) as stub:

@@ -159,6 +159,12 @@ class _Engine:
         )
 
     def check(self, node: TaskNode, reply: Reply) -> tuple[Validation, list[str]]:
+        if reply.meta.get("finish_reason") == "length":  # whatever JSON repair closes, steps may be missing
+            message = (
+                f"the reply was cut off at the token cap after {reply.usage.completion_tokens} tokens, so it is "
+                "incomplete: write the steps with short texts, each said once"
+            )
+            return Validation(findings=[Remark(message=message)], format_ok=False, parameters_ok=False), []
         try:
             value, warnings = parse_reply(reply.text)
         except ReplyParseError as error:
