@@ -11,11 +11,10 @@ import sys
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
+from construct import export, invoke, where
 
 from thinknet_dsl.backends.planning.solve import solve
 from thinknet_dsl.backends.schema import ReplySchemas
-from thinknet_dsl.cli import main
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.lsp.complete import complete
 from thinknet_dsl.lsp.describe import describe
@@ -96,11 +95,6 @@ def kb(paint: Path) -> ir.KnowledgeBase:
     return compile_file(paint).kb
 
 
-def invoke(*args: str) -> tuple[int, str]:
-    result = CliRunner().invoke(main, [*args, "--no-cache"])
-    return result.exit_code, result.output
-
-
 def codes(source: str, tmp_path: Path) -> list[tuple[str, int, int]]:
     path = tmp_path / "kb.tnet"
     path.write_text(source, encoding="utf-8")
@@ -132,12 +126,6 @@ def test_a_list_of_constants_with_a_doc_comment_formats_one_a_line() -> None:
     ]
     assert 'constant red: colour "a paint"\nconstant blue: colour "a paint"\n' in format_source(loose)
     assert format_source(PAINT) == PAINT
-
-
-def where(text: str, marker: str) -> tuple[int, int]:
-    """The 1-based line and column where `marker` first starts in `text`."""
-    at = text.index(marker)
-    return text.count("\n", 0, at) + 1, at - text.rfind("\n", 0, at)
 
 
 @pytest.mark.parametrize(
@@ -221,10 +209,7 @@ def ir_words(task: ir.Task) -> list[ir.Word]:
 
 @pytest.fixture()
 def exported(paint: Path, tmp_path: Path) -> Path:
-    out = tmp_path / "planning"
-    code, output = invoke("compile", str(paint), "-t", "pddl", "-t", "hddl", "--problem", "two", "-o", str(out))
-    assert code == 0 and "warning" not in output, output
-    return out
+    return export(paint, tmp_path / "planning", "two")
 
 
 @pytest.mark.extra("planners")

@@ -12,10 +12,9 @@ import sys
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
+from construct import export, invoke
 
 from thinknet_dsl.backends.planning.solve import solve
-from thinknet_dsl.cli import main
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.model import ir
 from thinknet_dsl.syntax.format import format_source
@@ -94,11 +93,6 @@ def kb(chores: Path) -> ir.KnowledgeBase:
     return compile_file(chores).kb
 
 
-def invoke(*args: str) -> tuple[int, str]:
-    result = CliRunner().invoke(main, [*args, "--no-cache"])
-    return result.exit_code, result.output
-
-
 def action_blocks(text: str) -> dict[str, str]:
     """Each `(:action NAME ...)` of a PDDL/HDDL domain text, by name."""
     return {m[1]: m[0] for m in re.finditer(r"\(:action (\S+)(?:(?!\(:action ).)*", text, re.DOTALL)}
@@ -144,10 +138,7 @@ def test_prompt_and_schema_offer_the_empty_actions(chores: Path, tmp_path: Path)
 
 @pytest.fixture()
 def exported(chores: Path, tmp_path: Path) -> Path:
-    out = tmp_path / "planning"
-    code, output = invoke("compile", str(chores), "-t", "pddl", "-t", "hddl", "-o", str(out))
-    assert code == 0 and "warning" not in output, output
-    return out
+    return export(chores, tmp_path / "planning")
 
 
 @pytest.mark.extra("planners")

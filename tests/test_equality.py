@@ -11,10 +11,9 @@ import sys
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
+from construct import export, invoke, plan, where
 
 from thinknet_dsl.backends.planning.solve import solve
-from thinknet_dsl.cli import main
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.lsp.complete import complete
 from thinknet_dsl.lsp.describe import describe
@@ -98,21 +97,6 @@ def source(tmp_path: Path) -> Path:
 @pytest.fixture()
 def kb(source: Path) -> ir.KnowledgeBase:
     return compile_file(source).kb
-
-
-def invoke(*args: str) -> tuple[int, str]:
-    result = CliRunner().invoke(main, [*args, "--no-cache"])
-    return result.exit_code, result.output
-
-
-def where(text: str, marker: str) -> tuple[int, int]:
-    """The 1-based line and column where `marker` first starts in `text`."""
-    at = text.index(marker)
-    return text.count("\n", 0, at) + 1, at - text.rfind("\n", 0, at)
-
-
-def plan(steps: list[tuple[str, dict[str, str]]]) -> PlanFile:
-    return PlanFile("plan.json", tuple(Step(a, p) for a, p in steps))
 
 
 # ----------------------------------------------------------------------------- the language
@@ -206,10 +190,7 @@ def test_the_index_hover_and_completion_see_the_names_of_an_equality() -> None:
 
 @pytest.fixture()
 def exported(source: Path, tmp_path: Path) -> Path:
-    out = tmp_path / "planning"
-    code, output = invoke("compile", str(source), "-t", "pddl", "-t", "hddl", "--problem", "round_trip", "-o", str(out))
-    assert code == 0 and "warning" not in output, output
-    return out
+    return export(source, tmp_path / "planning", "round_trip")
 
 
 @pytest.mark.extra("planners")
@@ -254,8 +235,8 @@ def test_fast_downward_solves_the_exported_files_with_two_different_moves(export
 @pytest.mark.extra("planners")
 def test_verify_stops_at_a_step_whose_inequality_fails(kb: ir.KnowledgeBase) -> None:
     context = ProblemContext(kb, kb.problems["round_trip"])
-    assert verify(context, plan(GOOD)).valid
-    report = verify(context, plan(SELF))
+    assert verify(context, plan(*GOOD)).valid
+    report = verify(context, plan(*SELF))
     assert not report.valid and report.execution.stopped == 1
     (finding,) = report.findings
     assert finding.diagnostic.code == "TN701"
@@ -265,7 +246,7 @@ def test_verify_stops_at_a_step_whose_inequality_fails(kb: ir.KnowledgeBase) -> 
     assert report.cross.valid is False and report.cross.failed_step == 1  # unified-planning agrees
     # `p = dock`: charging anywhere but at the dock cannot run either
     away = [GOOD[0], ("Charge", {"r": "bot", "p": "b"}), GOOD[1]]
-    charged = verify(context, plan(away))
+    charged = verify(context, plan(*away))
     assert charged.execution.stopped == 2 and charged.cross.valid is False
     assert "precondition `b = dock` of `Charge`" in charged.findings[0].diagnostic.message
 

@@ -12,10 +12,9 @@ import sys
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
+from construct import export, invoke, plan, where
 
 from thinknet_dsl.backends.planning.solve import PlannerChoiceError, solve
-from thinknet_dsl.cli import main
 from thinknet_dsl.compiler import compile_file
 from thinknet_dsl.lsp.complete import complete
 from thinknet_dsl.lsp.describe import describe
@@ -97,21 +96,6 @@ def source(tmp_path: Path) -> Path:
 @pytest.fixture()
 def kb(source: Path) -> ir.KnowledgeBase:
     return compile_file(source).kb
-
-
-def invoke(*args: str) -> tuple[int, str]:
-    result = CliRunner().invoke(main, [*args, "--no-cache"])
-    return result.exit_code, result.output
-
-
-def where(text: str, marker: str) -> tuple[int, int]:
-    """The 1-based line and column where `marker` first starts in `text`."""
-    at = text.index(marker)
-    return text.count("\n", 0, at) + 1, at - text.rfind("\n", 0, at)
-
-
-def plan(*steps: tuple[str, dict[str, str]]) -> PlanFile:
-    return PlanFile("plan.json", tuple(Step(a, p) for a, p in steps))
 
 
 def errors(tmp_path: Path, text: str) -> list[tuple[str, int, int]]:
@@ -231,12 +215,7 @@ def test_completion_offers_types_in_the_binder_and_the_variables_in_the_conditio
 
 @pytest.fixture()
 def exported(source: Path, tmp_path: Path) -> Path:
-    out = tmp_path / "planning"
-    code, output = invoke(
-        "compile", str(source), "-t", "pddl", "-t", "hddl", "--problem", "two_parcels", "-o", str(out)
-    )
-    assert code == 0 and "warning" not in output, output
-    return out
+    return export(source, tmp_path / "planning", "two_parcels")
 
 
 @pytest.mark.extra("planners")

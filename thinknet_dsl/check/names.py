@@ -497,24 +497,20 @@ def constant_clash(ctx: Context) -> Iterator[Diagnostic]:
     constants = ctx.kb.constants
     if not constants:
         return
-    for word in ctx.words.values():
-        for param in word.params:
-            if param.name in constants:
-                yield Diagnostic(
-                    "TN212",
-                    f"parameter `{param.name}` of `{word.name}` has the name of a constant",
-                    param.span,
-                    help=f"rename the parameter; the constant is declared at {constants[param.name].span}",
-                )
-    for action in ctx.kb.actions.values():
-        for variable in (v for f in action.foralls for v in f.variables):
-            if variable.name in constants:
-                yield Diagnostic(
-                    "TN212",
-                    f"`forall` variable `{variable.name}` of `{action.name}` has the name of a constant",
-                    variable.span,
-                    help=f"rename the variable; the constant is declared at {constants[variable.name].span}",
-                )
+    bound = [("parameter", "parameter", param, word.name) for word in ctx.words.values() for param in word.params]
+    bound += [
+        ("`forall` variable", "variable", variable, action.name)
+        for action in ctx.kb.actions.values()
+        for variable in (v for f in action.foralls for v in f.variables)
+    ]
+    for kind, noun, param, owner in bound:
+        if param.name in constants:
+            yield Diagnostic(
+                "TN212",
+                f"{kind} `{param.name}` of `{owner}` has the name of a constant",
+                param.span,
+                help=f"rename the {noun}; the constant is declared at {constants[param.name].span}",
+            )
     for problem in ctx.kb.problems.values():
         counted = object_scope(problem)
         for decl in problem.objects:
