@@ -3,6 +3,9 @@ marker's position, a plan from steps, and the PDDL and HDDL export of a knowledg
 
 from __future__ import annotations
 
+import importlib.resources
+import subprocess
+import sys
 from pathlib import Path
 
 from click.testing import CliRunner
@@ -34,3 +37,20 @@ def export(source: Path, out: Path, *problem: str) -> Path:
     code, output = invoke("compile", str(source), "-t", "pddl", "-t", "hddl", *options, "-o", str(out))
     assert code == 0 and "warning" not in output, output
     return out
+
+
+def fast_downward(folder: Path, domain: str, problem: str) -> list[str]:
+    """The steps Fast Downward's own driver (up-fast-downward's copy) plans for the exported
+    `DOMAIN.domain.pddl` and `PROBLEM.problem.pddl` in `folder`, optimally (A* blind)."""
+    driver = importlib.resources.files("up_fast_downward").joinpath("downward/fast-downward.py")
+    sas = folder / "sas_plan"
+    files = [f"{domain}.domain.pddl", f"{problem}.problem.pddl"]
+    done = subprocess.run(
+        [sys.executable, str(driver), "--plan-file", str(sas), *files, "--search", "astar(blind())"],
+        cwd=folder,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stdout[-2000:]
+    return [line for line in sas.read_text().splitlines() if not line.startswith(";")]

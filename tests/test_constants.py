@@ -4,14 +4,11 @@ solved by the real planners, `solve`, `verify` and `plan --llm offline`."""
 
 from __future__ import annotations
 
-import importlib.resources
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from construct import export, invoke, where
+from construct import export, fast_downward, invoke, where
 
 from thinknet_dsl.backends.planning.solve import solve
 from thinknet_dsl.backends.schema import ReplySchemas
@@ -231,18 +228,8 @@ def test_the_export_declares_constants_in_the_domain_only(exported: Path, ext: s
 
 @pytest.mark.extra("planners")
 def test_fast_downward_solves_the_exported_files(exported: Path, tmp_path: Path) -> None:
-    driver = importlib.resources.files("up_fast_downward").joinpath("downward/fast-downward.py")
-    plan = tmp_path / "sas_plan"
-    files = ["paint.domain.pddl", "two.problem.pddl"]
-    done = subprocess.run(
-        [sys.executable, str(driver), "--plan-file", str(plan), *files, "--search", "astar(blind())"],
-        cwd=exported,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert done.returncode == 0, done.stdout[-2000:]
-    steps = sorted(line for line in plan.read_text().splitlines() if not line.startswith(";"))
+    steps = fast_downward(exported, "paint", "two")
+    steps = sorted(steps)
     assert steps in (["(paint x red)", "(paint y blue)"], ["(paint y blue)", "(paintred x)"])
 
 

@@ -4,15 +4,12 @@ check, fmt, prompt and schema, the PDDL/HDDL export read back and solved by the 
 
 from __future__ import annotations
 
-import importlib.resources
 import json
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from construct import export, invoke
+from construct import export, fast_downward, invoke
 
 from thinknet_dsl.backends.planning.solve import solve
 from thinknet_dsl.compiler import compile_file
@@ -171,18 +168,8 @@ def test_pddl_parses_with_the_independent_pddl_package(exported: Path) -> None:
 
 @pytest.mark.extra("planners")
 def test_fast_downward_solves_the_exported_files(exported: Path, tmp_path: Path) -> None:
-    driver = importlib.resources.files("up_fast_downward").joinpath("downward/fast-downward.py")
-    plan = tmp_path / "sas_plan"
-    files = ["chores.domain.pddl", "one.problem.pddl"]
-    done = subprocess.run(
-        [sys.executable, str(driver), "--plan-file", str(plan), *files, "--search", "astar(blind())"],
-        cwd=exported,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert done.returncode == 0, done.stdout[-2000:]
-    assert [line for line in plan.read_text().splitlines() if not line.startswith(";")] == ["(carry box a b)"]
+    steps = fast_downward(exported, "chores", "one")
+    assert steps == ["(carry box a b)"]
 
 
 @pytest.mark.extra("planners")

@@ -5,13 +5,10 @@ Downward and Aries, where `!=` is what makes the plan two steps long."""
 
 from __future__ import annotations
 
-import importlib.resources
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from construct import export, invoke, plan, where
+from construct import export, fast_downward, invoke, plan, where
 
 from thinknet_dsl.backends.planning.solve import solve
 from thinknet_dsl.compiler import compile_file
@@ -214,18 +211,7 @@ def test_the_export_writes_equality_preconditions(exported: Path, ext: str) -> N
 
 @pytest.mark.extra("planners")
 def test_fast_downward_solves_the_exported_files_with_two_different_moves(exported: Path, tmp_path: Path) -> None:
-    driver = importlib.resources.files("up_fast_downward").joinpath("downward/fast-downward.py")
-    sas = tmp_path / "sas_plan"
-    files = ["moves.domain.pddl", "round_trip.problem.pddl"]
-    done = subprocess.run(
-        [sys.executable, str(driver), "--plan-file", str(sas), *files, "--search", "astar(blind())"],
-        cwd=exported,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert done.returncode == 0, done.stdout[-2000:]
-    steps = [line for line in sas.read_text().splitlines() if not line.startswith(";")]
+    steps = fast_downward(exported, "moves", "round_trip")
     assert steps == ["(move bot a b)", "(move bot b a)"]
 
 

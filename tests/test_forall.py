@@ -6,13 +6,10 @@ refuses universal conditions; `solve --hierarchical` says so."""
 
 from __future__ import annotations
 
-import importlib.resources
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from construct import export, invoke, plan, where
+from construct import export, fast_downward, invoke, plan, where
 
 from thinknet_dsl.backends.planning.solve import PlannerChoiceError, solve
 from thinknet_dsl.compiler import compile_file
@@ -237,18 +234,7 @@ def test_the_export_writes_universal_preconditions(exported: Path, ext: str) -> 
 
 @pytest.mark.extra("planners")
 def test_fast_downward_solves_the_exported_files_loading_both_packages(exported: Path, tmp_path: Path) -> None:
-    driver = importlib.resources.files("up_fast_downward").joinpath("downward/fast-downward.py")
-    sas = tmp_path / "sas_plan"
-    files = ["depot.domain.pddl", "two_parcels.problem.pddl"]
-    done = subprocess.run(
-        [sys.executable, str(driver), "--plan-file", str(sas), *files, "--search", "astar(blind())"],
-        cwd=exported,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert done.returncode == 0, done.stdout[-2000:]
-    steps = [line for line in sas.read_text().splitlines() if not line.startswith(";")]
+    steps = fast_downward(exported, "depot", "two_parcels")
     assert sorted(steps[:2]) == ["(load van a depot)", "(load van b depot)"] and steps[2:] == ["(close depot)"]
 
 
