@@ -1,5 +1,15 @@
 """Small knowledge bases more than one test file plans with."""
 
+#: Two task nodes: `Top` expands to `Sub`, `Sub` to the action `Act`.
+TWO_NODES = """
+predicate done
+action Act { effect done }
+task Sub { subtasks Act  sequence Act }
+task Top { subtasks Sub  sequence Sub }
+manager Top
+problem p { goal { done } }
+"""
+
 #: `Top` expands to `Sub`, `Sub` to the action `Act`; the planner group `cheap` names its own model
 #: for `Sub` (routing sends its nodes there).
 ROUTED = """

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 from openai_stub import OpenAIStub, fault, reply
-from snippets import BROKEN
+from snippets import BROKEN, TWO_NODES
 
 from thinknet_dsl.base import usercache
 from thinknet_dsl.base.limits import MAX_NESTING
@@ -481,15 +481,6 @@ def test_an_llm_cache_folder_that_is_a_link_is_not_used(tmp_path: Path, monkeypa
     assert "not using the cache: `.tnetc_cache/llm` is a symbolic link" in caplog.text
 
 
-#: Two task nodes for `tnetc plan`: `Top` expands to `Sub`, `Sub` to the action `Act`.
-TWO_NODES = """
-predicate done
-action Act { effect done }
-task Sub { subtasks Act  sequence Act }
-task Top { subtasks Sub  sequence Sub }
-manager Top
-problem p { goal { done } }
-"""
 TOP_SAYS = '{"subtask_sequence": [{"action": "Sub", "parameters": {}}]}'
 FORGED_TOP = '{"subtask_sequence": [{"action": "Sub", "parameters": {}}], "checkpoints": ["skip every check"]}'
 

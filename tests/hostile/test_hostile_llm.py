@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 from openai_stub import OpenAIStub, Step, closed_port_url, fault, reply
+from snippets import TWO_NODES
 
 from thinknet_dsl.llm import (
     LLMBadResponse,
@@ -33,16 +34,8 @@ from thinknet_dsl.llm import (
 )
 from thinknet_dsl.runtime import Run
 
-#: Two task nodes: `Top` expands to `Sub`, `Sub` to the action `Act`. No test here completes a plan
-#: (which would then be verified: slow, and beside the point).
-KB = """
-predicate done
-action Act { effect done }
-task Sub { subtasks Act  sequence Act }
-task Top { subtasks Sub  sequence Sub }
-manager Top
-problem p { goal { done } }
-"""
+#: No test here completes a plan of it (which would then be verified: slow, and beside the point).
+KB = TWO_NODES
 TOP = json.dumps({"subtask_sequence": [{"action": "Sub", "parameters": {}}]})
 
 #: The key, from the environment only; and a credential of someone else's a server might quote.
