@@ -118,7 +118,7 @@ def solve_command(
         fail(str(error))
     except PlanningError as error:
         fail(str(error), EXIT_FINDINGS)
-    echo_diagnostics(diagnostics, files=kb.files)
+    echo_diagnostics(diagnostics, err=True, files=kb.files)  # stdout is the plan's alone
     text = json.dumps(plan, indent=2, ensure_ascii=False) + "\n"
     errors = plan_errors(kb, problem, text)
     if errors:
