@@ -172,3 +172,31 @@ def test_each_progress_report_counts_the_tree_and_the_tokens_as_they_are(
     run = asyncio.run(go())
     assert reports and all(reports) and len(reports) == len(run.exchanges) + len(run.failures)
     assert any(n.status == "failed" for n, _, _ in run.walk()) == (calls == 3 or not run.complete)
+
+
+@pytest.mark.extra("planners")
+def test_an_invalid_plan_from_either_planner_is_not_used(
+    assembly: ir.KnowledgeBase, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Both planners return their real plan less its first step: `tnetc plan` stops, naming each planner and step."""
+    from click.testing import CliRunner
+    from test_solve import first_fault, planner_returning, without_step
+
+    from thinknet_dsl.cli import main
+
+    change = without_step(0)
+    returned = planner_returning(monkeypatch, change)
+    out = tmp_path / "run.json"
+    result = CliRunner().invoke(
+        main, ["plan", str(ROOT / "examples" / "assembly.tnet"), "--problem", "desk_lamp", "--no-cache", "-o", str(out)]
+    )
+    assert (result.exit_code, out.exists()) == (2, False), result.output
+    err = result.stderr
+    assert "offline: no decomposition found for `desk_lamp`" in err and "Traceback" not in err
+    assert [p["planner"] for p in returned] == ["fast-downward", "aries"]
+    for label, real in zip(("the flat planner", "the hierarchical planner"), returned, strict=True):
+        bad = change(real)
+        step, predicate = first_fault(assembly, "desk_lamp", bad["subtask_sequence"])
+        action = bad["subtask_sequence"][step - 1]["action"]
+        said = f"{label}: `{real['planner']}` returned an invalid plan for `desk_lamp`: step {step} `{action}"
+        assert said in err and predicate in err, err

@@ -156,3 +156,25 @@ def test_hierarchical_reference_plans_bring_their_own_tree(run) -> None:
 def test_an_unknown_planner_is_a_usage_error(run, suite: Path) -> None:
     result = run(str(suite), "--planner", "nope")
     assert result.exit_code == 2 and "error: no installed planner `nope`" in result.stderr
+
+
+@pytest.mark.extra("planners")
+@pytest.mark.parametrize("mode", ["--flat", "--hierarchical"])
+def test_an_invalid_reference_plan_fails_the_test_naming_planner_and_step(
+    run, monkeypatch: pytest.MonkeyPatch, mode: str
+) -> None:
+    """The planner returns its real plan less its first step: the test cannot run, and says why."""
+    from test_solve import first_fault, planner_returning, without_step
+
+    from thinknet_dsl.compiler import compile_file
+
+    change = without_step(0)
+    returned = planner_returning(monkeypatch, change)
+    result = run(str(ASSEMBLY), "-k", "desk_lamp", mode)
+    assert result.exit_code == 1, result.output
+    bad = change(returned[0])
+    step, predicate = first_fault(compile_file(ASSEMBLY).kb, "desk_lamp", bad["subtask_sequence"])
+    action = bad["subtask_sequence"][step - 1]["action"]
+    said = f"`{bad['planner']}` returned an invalid plan for `desk_lamp`: step {step} `{action}"
+    assert f"FAIL the test could not run: {said}" in result.stdout, result.output
+    assert predicate in result.stdout and "Traceback" not in result.output

@@ -19,7 +19,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-from thinknet_dsl.backends.planning.solve import PlanningError, solve
 from thinknet_dsl.llm.base import LLMConfigError, LLMError, Reply, Request, Usage, excerpt
 from thinknet_dsl.model import ir
 from thinknet_dsl.model.patterns import compile_patterns
@@ -27,6 +26,7 @@ from thinknet_dsl.verify.decompose import decompose
 from thinknet_dsl.verify.grammar import pattern_bindings
 from thinknet_dsl.verify.plan import Node, Step, show_call
 from thinknet_dsl.verify.problem import ProblemContext
+from thinknet_dsl.verify.solution import plan_fault
 from thinknet_dsl.verify.trail import Trail
 
 NAME = "offline"
@@ -44,7 +44,9 @@ def _filler(param: ir.Param, word: str, objects: dict[str, Any], place: str) -> 
 def _decomposition(context: ProblemContext) -> tuple[Node, ...]:
     """A decomposition of the problem's initial tasks (one root each) reaching its goal: Fast
     Downward's flat plan parsed against the hierarchy, else the hierarchical planner's plan (a flat
-    plan may order steps in a way no decomposition allows)."""
+    plan may order steps in a way no decomposition allows); a planner's invalid plan is not used."""
+    from thinknet_dsl.backends.planning.solve import PlanningError, solve
+
     kb, problem = context.kb, context.problem
     if not problem.goal:
         raise LLMConfigError(f"offline: problem `{problem.name}` has no goal, so there is nothing to plan towards")
@@ -54,6 +56,10 @@ def _decomposition(context: ProblemContext) -> tuple[Node, ...]:
             plan, _ = solve(kb, problem.name, hierarchical=hierarchical)
         except PlanningError as error:
             reasons.append(f"{planner}: {error}")
+            continue
+        fault = plan_fault(kb, problem.name, plan)
+        if fault is not None:
+            reasons.append(f"{planner}: {fault}")
             continue
         steps = [Step(s["action"], s["parameters"]) for s in plan["subtask_sequence"]]
         roots = decompose(context, None, steps).roots

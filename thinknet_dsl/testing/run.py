@@ -7,6 +7,7 @@ A test runs against one *subject*:
   tree and its leaves;
 - otherwise: a reference plan from the symbolic planner (flat by default, hierarchical on request),
   and for `expands`, a task tree: the hierarchical plan's, or else the `offline` runtime's.
+  The planner's plan is verified first: an invalid one is the test's error, naming the first bad step.
 
 Expectations:
 
@@ -40,6 +41,7 @@ from thinknet_dsl.model.calls import bind_arguments, plain_value
 from thinknet_dsl.verify.execute import execute
 from thinknet_dsl.verify.plan import JSON, Node, Step, show_call, walk
 from thinknet_dsl.verify.problem import ProblemContext
+from thinknet_dsl.verify.solution import plan_fault
 
 Outcome = Literal["pass", "fail", "review"]
 
@@ -65,6 +67,8 @@ class Subject:
     """Why there is no plan (or why the replayed run is incomplete)."""
     tree: Callable[[], tuple[tuple[Node, ...] | None, str]] | None = None
     """The task tree, made on first use (the `offline` runtime takes a planner call): roots, or None and why."""
+    error: str = ""
+    """Why the test cannot run on this subject at all (the planner returned an invalid plan)."""
 
 
 @dataclass(frozen=True)
@@ -343,7 +347,10 @@ def reference(kb: ir.KnowledgeBase, problem: str, options: Options) -> Subject:
     else:
         steps = tuple(Step(s["action"], s["parameters"]) for s in plan["subtask_sequence"])
         tree = plan.get("tree")
-        if tree is not None:
+        fault = plan_fault(kb, problem, plan)
+        if fault is not None:
+            subject = Subject(f"reference plan by {plan['planner']} ({kind})", None, error=fault)
+        elif tree is not None:
             roots = (_as_node(tree),)
             subject = Subject(
                 f"reference plan by {plan['planner']} ({kind})", steps, tree=lambda: (roots, "the planner's tree")
@@ -416,6 +423,8 @@ def run_test(kb: ir.KnowledgeBase, test: ir.Test, options: Options) -> TestResul
             subject = reference(kb, problem, options)
     except (RunFileError, LLMError) as error:
         return TestResult(test, f"replayed run `{test.replay}`", error=str(error))
+    if subject.error:
+        return TestResult(test, subject.source, error=subject.error)
     context = ProblemContext(kb, kb.problems[problem])
     results = tuple(check_expectation(context, subject, e) for e in test.expectations)
     return TestResult(test, subject.source, results, seconds=time.perf_counter() - started)

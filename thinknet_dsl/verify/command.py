@@ -104,7 +104,7 @@ def solve_command(
     """Find a reference plan for a problem of FILE with a symbolic planner, in the paper's output format.
 
     The plan is verified first: one the planner got wrong is reported, not written."""
-    from thinknet_dsl.verify.solution import plan_errors
+    from thinknet_dsl.verify.solution import invalid_plan, plan_errors
 
     check_outputs([out])
     kb = usable(file, cache_dir, no_cache, "Nothing was solved.", problem=problem).kb
@@ -124,11 +124,7 @@ def solve_command(
     if errors:
         echo_diagnostics([f.diagnostic for f in errors], err=True, files=kb.files)
         unused = f"not written to `{out}`" if out is not None else "not printed"
-        first = errors[0].diagnostic.message
-        fail(
-            f"`{plan['planner']}` returned an invalid plan for `{problem}`: {first}; the plan was {unused}",
-            EXIT_FINDINGS,
-        )
+        fail(f"{invalid_plan(problem, plan, errors)}; the plan was {unused}", EXIT_FINDINGS)
     emit_text(text, out)
     steps = len(plan["subtask_sequence"])
     click.echo(f"Plan for `{problem}` by {plan['planner']}: {steps} step(s), verified.", err=True)

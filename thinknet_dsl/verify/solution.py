@@ -11,6 +11,9 @@ planner's plan came through the same library.
 
 from __future__ import annotations
 
+import json
+from typing import Any
+
 from thinknet_dsl.model import ir
 from thinknet_dsl.verify.execute import execute
 from thinknet_dsl.verify.findings import Finding
@@ -30,3 +33,14 @@ def plan_errors(kb: ir.KnowledgeBase, problem: str, text: str) -> list[Finding]:
     else:
         findings = verify(context, read, second_opinion=False).findings
     return [f for f in findings if f.is_error]
+
+
+def invalid_plan(problem: str, plan: dict[str, Any], errors: list[Finding]) -> str:
+    """The message for `plan`, which `errors` (not empty) found invalid: the planner and the first error."""
+    return f"`{plan['planner']}` returned an invalid plan for `{problem}`: {errors[0].diagnostic.message}"
+
+
+def plan_fault(kb: ir.KnowledgeBase, problem: str, plan: dict[str, Any]) -> str | None:
+    """Why `plan`, as `solve` returned it for `problem`, is invalid (see `invalid_plan`); None when it is valid."""
+    errors = plan_errors(kb, problem, json.dumps(plan, ensure_ascii=False))
+    return invalid_plan(problem, plan, errors) if errors else None
