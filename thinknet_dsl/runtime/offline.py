@@ -57,7 +57,7 @@ def _decomposition(context: ProblemContext) -> tuple[Node, ...]:
         except PlanningError as error:
             reasons.append(f"{planner}: {error}")
             continue
-        fault = plan_fault(kb, problem.name, plan)
+        fault = plan_fault(context, plan)
         if fault is not None:
             reasons.append(f"{planner}: {fault}")
             continue

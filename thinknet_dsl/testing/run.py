@@ -347,7 +347,7 @@ def reference(kb: ir.KnowledgeBase, problem: str, options: Options) -> Subject:
     else:
         steps = tuple(Step(s["action"], s["parameters"]) for s in plan["subtask_sequence"])
         tree = plan.get("tree")
-        fault = plan_fault(kb, problem, plan)
+        fault = plan_fault(ProblemContext.named(kb, problem), plan)
         if fault is not None:
             subject = Subject(f"reference plan by {plan['planner']} ({kind})", None, error=fault)
         elif tree is not None:

@@ -104,6 +104,7 @@ def solve_command(
     """Find a reference plan for a problem of FILE with a symbolic planner, in the paper's output format.
 
     The plan is verified first: one the planner got wrong is reported, not written."""
+    from thinknet_dsl.verify.problem import ProblemContext
     from thinknet_dsl.verify.solution import invalid_plan, plan_errors
 
     check_outputs([out])
@@ -120,7 +121,7 @@ def solve_command(
         fail(str(error), EXIT_FINDINGS)
     echo_diagnostics(diagnostics, err=True, files=kb.files)  # stdout is the plan's alone
     text = json.dumps(plan, indent=2, ensure_ascii=False) + "\n"
-    errors = plan_errors(kb, problem, text)
+    errors = plan_errors(ProblemContext.named(kb, problem), text)
     if errors:
         echo_diagnostics([f.diagnostic for f in errors], err=True, files=kb.files)
         unused = f"not written to `{out}`" if out is not None else "not printed"

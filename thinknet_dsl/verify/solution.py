@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from thinknet_dsl.model import ir
 from thinknet_dsl.verify.execute import execute
 from thinknet_dsl.verify.findings import Finding
 from thinknet_dsl.verify.plan import parse_plan
@@ -22,12 +21,12 @@ from thinknet_dsl.verify.problem import ProblemContext
 from thinknet_dsl.verify.report import verify
 
 
-def plan_errors(kb: ir.KnowledgeBase, problem: str, text: str) -> list[Finding]:
-    """The errors found in `text`, a plan `solve` returned for `problem`, in order; none when it is valid."""
+def plan_errors(context: ProblemContext, text: str) -> list[Finding]:
+    """The errors found in `text`, a plan `solve` returned for the context's problem, in order; none
+    when it is valid. The caller's context is used, so its object index is built once per run."""
     read, diagnostics = parse_plan(text, "the planner's plan")
     if read is None:  # solve wrote a shape tnetc cannot read: its own fault, reported all the same
         return [Finding(d) for d in diagnostics]
-    context = ProblemContext.named(kb, problem)
     if read.roots is None:
         findings = execute(context, read.flat()).findings
     else:
@@ -40,7 +39,8 @@ def invalid_plan(problem: str, plan: dict[str, Any], errors: list[Finding]) -> s
     return f"`{plan['planner']}` returned an invalid plan for `{problem}`: {errors[0].diagnostic.message}"
 
 
-def plan_fault(kb: ir.KnowledgeBase, problem: str, plan: dict[str, Any]) -> str | None:
-    """Why `plan`, as `solve` returned it for `problem`, is invalid (see `invalid_plan`); None when it is valid."""
-    errors = plan_errors(kb, problem, json.dumps(plan, ensure_ascii=False))
-    return invalid_plan(problem, plan, errors) if errors else None
+def plan_fault(context: ProblemContext, plan: dict[str, Any]) -> str | None:
+    """Why `plan`, as `solve` returned it for the context's problem, is invalid (see `invalid_plan`);
+    None when it is valid."""
+    errors = plan_errors(context, json.dumps(plan, ensure_ascii=False))
+    return invalid_plan(context.problem.name, plan, errors) if errors else None
