@@ -5,9 +5,9 @@ One protocol serves OpenAI, Ollama, vLLM, llama.cpp's server, llama-cpp-python a
 dialect (`llm.dialects`): one named (`structured`), or, with `auto`, the first the server takes,
 starting from the one remembered for its base URL (else `json_schema`, strict on OpenAI's hosts);
 a refused dialect is not retried but replaced by the next, once per run, and the one that works is
-remembered. Transient
-failures (429, 500, 502, 503, 504, timeouts, connection errors) are retried with exponential
-backoff and jitter, honouring `Retry-After` on 429 and 503; a semaphore caps requests in flight.
+remembered. Transient failures (429, 500, 502, 503, 504, timeouts, connection errors) are retried
+with exponential backoff and jitter, honouring `Retry-After` on 429 and 503; a semaphore caps
+requests in flight.
 
 `timeout` bounds each attempt whole, from connecting to the body's last byte, so one call takes
 at most `(retries + 1) * timeout + retries * max_wait` seconds (plus the wait for a free slot

@@ -39,15 +39,21 @@ def ground(atom: ir.Atom, values: Mapping[str, JSON]) -> GroundAtom:
     return atom.predicate, tuple(str(values.get(arg.name, arg.name)) for arg in atom.args)
 
 
-def holds_equality(equality: ir.Equality, values: Mapping[str, JSON]) -> bool:
-    """Whether `a = b` (or `a != b`) holds for the objects `values` bind; constants stand for themselves."""
+def _sides(equality: ir.Equality, values: Mapping[str, JSON]) -> tuple[str, str]:
+    """The objects `values` bind the two sides of an (in)equality to; constants stand for themselves."""
     left, right = (str(values.get(side.name, side.name)) for side in equality.sides)
+    return left, right
+
+
+def holds_equality(equality: ir.Equality, values: Mapping[str, JSON]) -> bool:
+    """Whether `a = b` (or `a != b`) holds for the objects `values` bind."""
+    left, right = _sides(equality, values)
     return (left == right) != equality.negated
 
 
 def show_equality(equality: ir.Equality, values: Mapping[str, JSON]) -> tuple[str, str]:
     """An (in)equality grounded with `values`, and a help line naming what its sides are bound to."""
-    left, right = (str(values.get(side.name, side.name)) for side in equality.sides)
+    left, right = _sides(equality, values)
     names = f"`{equality.left.name}` and `{equality.right.name}`"
     help = f"{names} are both `{left}`" if left == right else f"{names} are `{left}` and `{right}`"
     return f"{left} {'!=' if equality.negated else '='} {right}", help
